@@ -1,0 +1,32 @@
+//! The `synergait` command line: one subcommand per module in this folder.
+
+use clap::{Parser, Subcommand};
+
+pub mod compare;
+pub mod learn;
+
+/// synergait: humanoid gaits learned from demonstrations, generated online by coupled oscillators.
+#[derive(Debug, Parser)]
+#[command(name = "synergait", version, about, long_about = None)]
+pub struct Cli {
+    /// The subcommand to run.
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+/// All subcommands.
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Quality table of PCA, ICA and the anechoic mixture at 1..N sources on the same data.
+    Compare(compare::CompareArgs),
+    /// Learn a synergy model (shared sources and delays, per-style weights and means).
+    Learn(learn::LearnArgs),
+}
+
+/// Run a parsed command line.
+pub fn run(cli: Cli) -> anyhow::Result<()> {
+    match cli.command {
+        Command::Compare(a) => compare::run(a),
+        Command::Learn(a) => learn::run(a),
+    }
+}

@@ -1,0 +1,1 @@
+//! Learning synergies: the anechoic mixture model and the PCA / ICA baselines.

@@ -1,0 +1,1 @@
+//! MuJoCo harness for synergait (see issue: sim). Implements [`firmware_bridge::ServoBus`].
