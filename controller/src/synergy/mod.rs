@@ -1,1 +1,8 @@
 //! Learning synergies: the anechoic mixture model and the PCA / ICA baselines.
+
+pub mod anechoic;
+pub mod fourier;
+pub mod nmf;
+pub mod pca;
+pub mod ica;
+pub mod quality;
