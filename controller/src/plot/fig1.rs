@@ -58,8 +58,8 @@ const COLOURS: [RGBColor; 5] = [
 /// `q = 1 − ‖D−F‖_F/‖D‖_F` (dimensionless) at n sources. x = number of sources 1..N with N
 /// the longest curve; y = quality, axis 0..1 (extended downwards if a value is negative).
 /// Each method gets a line with its own colour, dash pattern and marker, and a legend entry;
-/// the second curve is dashed with hollow markers so that identical curves (PCA = ICA) stay
-/// visible on top of each other. The file is written only after drawing succeeded.
+/// the second curve is dashed with large hollow rings around the first curve's dots, so that
+/// identical curves (PCA = ICA) stay visible on top of each other. The file is written only after drawing succeeded.
 ///
 /// # Errors
 /// [`PlotError::InvalidData`] if `curves` is empty, all curves are empty, or a value is not
@@ -105,7 +105,7 @@ fn render(
     let root = SVGBackend::with_string(svg, FIG1_SIZE).into_drawing_area();
     root.fill(&WHITE).map_err(e)?;
     let mut chart = ChartBuilder::on(&root)
-        .caption(title, ("sans-serif", 22))
+        .caption(title, ("sans-serif", 24))
         .margin(18)
         .margin_right(28)
         .x_label_area_size(52)
@@ -163,13 +163,13 @@ fn render(
             1 => {
                 let hollow = ShapeStyle { color: colour.to_rgba(), filled: false, stroke_width: 2 };
                 chart
-                    .draw_series(pts.iter().map(|&p| TriangleMarker::new(p, 8, hollow)))
+                    .draw_series(pts.iter().map(|&p| Circle::new(p, 8, hollow)))
                     .map_err(e)?
                     .label(label)
                     .legend(move |(x, y)| {
                         EmptyElement::at((0, 0))
                             + legend_line(x, y)
-                            + TriangleMarker::new((x + 9, y), 8, hollow)
+                            + Circle::new((x + 9, y), 8, hollow)
                     });
             }
             _ => {
