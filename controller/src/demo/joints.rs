@@ -1,0 +1,218 @@
+//! Joint sets: which joints a data matrix has, and how file joint names map onto them
+//! (per skeleton family, with priority-ordered aliases). Format and design:
+//! `config/joints/default.toml`.
+
+use super::bvh::{normalize_name, Bvh};
+use super::error::DemoError;
+use serde::Deserialize;
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+/// The embedded default joint set (the paper's 17 joints).
+pub const DEFAULT_JOINT_SET_TOML: &str = include_str!("../../../config/joints/default.toml");
+
+/// What to do when no alias of a joint is in the file.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum IfMissing {
+    /// Fail with [`DemoError::MissingJoints`] (the default).
+    #[default]
+    Error,
+    /// Fill with the identity rotation (zero rotation vector) and record it.
+    Identity,
+}
+
+/// One joint of a joint set.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct JointSpec {
+    /// Joint name; channels are `<name>.x/.y/.z`.
+    pub name: String,
+    /// The root joint: global orientation with the heading removed (exactly one per set).
+    #[serde(default)]
+    pub root: bool,
+    /// Policy when the file has none of this joint's aliases.
+    #[serde(default)]
+    pub if_missing: IfMissing,
+}
+
+/// A skeleton family: detection markers and per-joint alias lists.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Family {
+    /// Family name (reported in errors and [`super::SourceInfo`]).
+    pub name: String,
+    /// File joint names that must ALL be present for this family to match (empty = always).
+    #[serde(default)]
+    pub detect: Vec<String>,
+    /// Joint-set joint → file joint names, tried in order.
+    #[serde(default)]
+    pub map: BTreeMap<String, Vec<String>>,
+}
+
+/// A joint set: the joints of the data matrix and how to find them in files.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct JointSet {
+    /// Name of the set.
+    pub name: String,
+    /// Joints in channel order.
+    #[serde(rename = "joint")]
+    pub joints: Vec<JointSpec>,
+    /// Skeleton families in detection priority order.
+    #[serde(rename = "family", default)]
+    pub families: Vec<Family>,
+}
+
+/// The result of mapping a joint set onto a BVH skeleton.
+#[derive(Debug, Clone, PartialEq)]
+pub struct JointMapping {
+    /// Detected family name.
+    pub family: String,
+    /// Per joint-set joint: the BVH joint index used, or `None` (identity fill).
+    pub bvh_joint: Vec<Option<usize>>,
+}
+
+impl JointSet {
+    /// The default set (the paper's 17 joints, `config/joints/default.toml`, embedded).
+    pub fn default_set() -> Self {
+        Self::from_toml_str(DEFAULT_JOINT_SET_TOML, Path::new("<embedded config/joints/default.toml>"))
+            .expect("embedded default joint set is valid (checked by tests)")
+    }
+
+    /// Read a joint set from a TOML file.
+    pub fn from_toml_file(path: &Path) -> Result<Self, DemoError> {
+        let text = std::fs::read_to_string(path).map_err(|source| DemoError::Io { file: path.to_path_buf(), source })?;
+        Self::from_toml_str(&text, path)
+    }
+
+    /// Parse a joint set from TOML text; `origin` names it in errors.
+    pub fn from_toml_str(text: &str, origin: &Path) -> Result<Self, DemoError> {
+        let cfg = |message: String| DemoError::JointSetConfig { file: origin.to_path_buf(), message };
+        let set: JointSet = toml::from_str(text).map_err(|e| cfg(e.to_string()))?;
+        if set.joints.is_empty() {
+            return Err(cfg("expected at least one [[joint]]".into()));
+        }
+        let mut seen = std::collections::HashSet::new();
+        for j in &set.joints {
+            if j.name.is_empty() || !seen.insert(j.name.clone()) {
+                return Err(cfg(format!("expected unique non-empty joint names, found `{}` twice or empty", j.name)));
+            }
+        }
+        if set.joints.iter().filter(|j| j.root).count() > 1 {
+            return Err(cfg("expected at most one joint with `root = true`".into()));
+        }
+        for f in &set.families {
+            for k in f.map.keys() {
+                if !seen.contains(k) {
+                    return Err(cfg(format!("family `{}` maps `{k}`, which is not a [[joint]] of the set", f.name)));
+                }
+            }
+        }
+        Ok(set)
+    }
+
+    /// Channel names: `<joint>.x`, `<joint>.y`, `<joint>.z` per joint, in order.
+    pub fn channel_names(&self) -> Vec<String> {
+        self.joints
+            .iter()
+            .flat_map(|j| ["x", "y", "z"].map(|a| format!("{}.{a}", j.name)))
+            .collect()
+    }
+
+    /// Index of the root joint, if the set has one.
+    pub fn root_index(&self) -> Option<usize> {
+        self.joints.iter().position(|j| j.root)
+    }
+
+    /// Index of the joint called `name`.
+    pub fn index_of(&self, name: &str) -> Option<usize> {
+        self.joints.iter().position(|j| j.name == name)
+    }
+
+    /// Detect the family of `bvh` (first whose `detect` names are all present).
+    pub fn detect_family(&self, bvh: &Bvh) -> Option<&Family> {
+        self.families.iter().find(|f| f.detect.iter().all(|n| bvh.find(n).is_some()))
+    }
+
+    /// Map the set onto `bvh`. `strict` treats `if_missing = "identity"` joints as required.
+    /// `file` is for error messages.
+    pub fn map_bvh(&self, bvh: &Bvh, strict: bool, file: &Path) -> Result<JointMapping, DemoError> {
+        let empty = Family { name: "<none>".into(), detect: vec![], map: BTreeMap::new() };
+        let fam = self.detect_family(bvh).unwrap_or(&empty);
+        let mut used: Vec<usize> = Vec::new();
+        let mut out = Vec::with_capacity(self.joints.len());
+        let mut missing = Vec::new();
+        let mut tried = Vec::new();
+        for j in &self.joints {
+            let names = fam.map.get(&j.name).cloned().unwrap_or_default();
+            let found = names
+                .iter()
+                .filter_map(|n| bvh.find(n))
+                .find(|i| !used.contains(i));
+            match found {
+                Some(i) => {
+                    used.push(i);
+                    out.push(Some(i));
+                }
+                None => {
+                    if j.if_missing == IfMissing::Identity && !strict {
+                        out.push(None);
+                    } else {
+                        missing.push(j.name.clone());
+                        tried.push((j.name.clone(), names));
+                        out.push(None);
+                    }
+                }
+            }
+        }
+        if !missing.is_empty() {
+            return Err(DemoError::MissingJoints {
+                file: PathBuf::from(file),
+                family: fam.name.clone(),
+                joint_set: self.name.clone(),
+                missing,
+                tried,
+            });
+        }
+        Ok(JointMapping { family: fam.name.clone(), bvh_joint: out })
+    }
+}
+
+/// `normalize_name` re-exported for joint-name comparisons elsewhere.
+pub fn same_name(a: &str, b: &str) -> bool {
+    normalize_name(a) == normalize_name(b)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn default_set_is_valid_and_has_51_channels() {
+        let s = JointSet::default_set();
+        assert_eq!(s.joints.len(), 17);
+        assert_eq!(s.channel_names().len(), 51);
+        assert_eq!(s.root_index(), Some(0));
+        assert_eq!(s.families.last().unwrap().name, "generic");
+        assert!(s.families.last().unwrap().detect.is_empty());
+        for f in &s.families {
+            for j in &s.joints {
+                assert!(f.map.contains_key(&j.name), "family {} lacks {}", f.name, j.name);
+            }
+        }
+    }
+
+    #[test]
+    fn bad_toml_is_an_error() {
+        let e = JointSet::from_toml_str("name = 3", Path::new("x.toml")).unwrap_err().to_string();
+        assert!(e.contains("x.toml") && e.contains("invalid joint set"), "{e}");
+        let e = JointSet::from_toml_str(
+            "name='a'\n[[joint]]\nname='p'\n[[family]]\nname='f'\n[family.map]\nq=['Q']\n",
+            Path::new("y.toml"),
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(e.contains("`q`"), "{e}");
+    }
+}

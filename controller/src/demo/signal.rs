@@ -1,0 +1,381 @@
+//! Resampling, gait-cycle detection and cycle averaging on channel × frame matrices.
+
+use nalgebra::DMatrix;
+use std::f64::consts::PI;
+
+/// Cubic Hermite interpolation of one channel sampled at strictly increasing `times` (s),
+/// evaluated at `t` (clamped to the sampled range). Slopes are centred finite differences
+/// (one-sided at the ends), so uniform samples give Catmull–Rom; two samples give linear.
+pub fn interp(times: &[f64], ys: &[f64], t: f64) -> f64 {
+    let n = times.len();
+    if n == 0 {
+        return f64::NAN;
+    }
+    if n == 1 || t <= times[0] {
+        return ys[0];
+    }
+    if t >= times[n - 1] {
+        return ys[n - 1];
+    }
+    // binary search for the interval [k, k+1]
+    let k = match times.binary_search_by(|a| a.partial_cmp(&t).unwrap_or(std::cmp::Ordering::Less)) {
+        Ok(k) => return ys[k],
+        Err(k) => k - 1,
+    };
+    let slope = |i: usize| -> f64 {
+        if i == 0 {
+            (ys[1] - ys[0]) / (times[1] - times[0])
+        } else if i == n - 1 {
+            (ys[n - 1] - ys[n - 2]) / (times[n - 1] - times[n - 2])
+        } else {
+            (ys[i + 1] - ys[i - 1]) / (times[i + 1] - times[i - 1])
+        }
+    };
+    let h = times[k + 1] - times[k];
+    let s = (t - times[k]) / h;
+    let (m0, m1) = (slope(k) * h, slope(k + 1) * h);
+    let (s2, s3) = (s * s, s * s * s);
+    (2.0 * s3 - 3.0 * s2 + 1.0) * ys[k] + (s3 - 2.0 * s2 + s) * m0 + (-2.0 * s3 + 3.0 * s2) * ys[k + 1] + (s3 - s2) * m1
+}
+
+/// Resample the rows of `data` (columns at strictly increasing `times`, s) onto the uniform
+/// grid `times[0] + j / rate_hz`, `j = 0..`, up to and including `times[last]` (± 1e-9 s).
+pub fn resample(data: &DMatrix<f64>, times: &[f64], rate_hz: f64) -> DMatrix<f64> {
+    let n = times.len();
+    if n == 0 {
+        return DMatrix::zeros(data.nrows(), 0);
+    }
+    let span = times[n - 1] - times[0];
+    let m = (span * rate_hz + 1e-9).floor() as usize + 1;
+    let mut out = DMatrix::zeros(data.nrows(), m);
+    let mut row = vec![0.0; n];
+    for r in 0..data.nrows() {
+        for (c, v) in row.iter_mut().enumerate() {
+            *v = data[(r, c)];
+        }
+        for j in 0..m {
+            out[(r, j)] = interp(times, &row, times[0] + j as f64 / rate_hz);
+        }
+    }
+    out
+}
+
+/// Gait cycles found in a clip.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Cycles {
+    /// Gait period (double step), s, from the autocorrelation peak refined to sub-sample;
+    /// `None` if no peak in 0.5–2.5 s was found.
+    pub period_s: Option<f64>,
+    /// Autocorrelation value at the period (1 = perfectly periodic), if found.
+    pub periodicity: Option<f64>,
+    /// Cycle boundaries as (rounded) frame indices into the clip, ascending; every boundary is
+    /// at the same phase (0 = maximum of the fundamental) of [`Cycles::reference_channel`].
+    pub boundaries: Vec<usize>,
+    /// The same boundaries in seconds from the clip start (sub-sample precision).
+    pub boundary_times_s: Vec<f64>,
+    /// Per interval `boundaries[k]..boundaries[k+1]`: whether it is an accepted whole cycle
+    /// (duration within 0.75–1.33 periods and gait amplitude ≥ 35 % of the clip's median).
+    pub whole: Vec<bool>,
+    /// Channel whose first-harmonic phase defines the boundaries.
+    pub reference_channel: Option<String>,
+}
+
+impl Cycles {
+    /// No cycles.
+    pub fn none() -> Self {
+        Cycles { period_s: None, periodicity: None, boundaries: vec![], boundary_times_s: vec![], whole: vec![], reference_channel: None }
+    }
+    /// Number of accepted whole cycles.
+    pub fn count(&self) -> usize {
+        self.whole.iter().filter(|w| **w).count()
+    }
+    /// Accepted whole cycles as (start, end) times in seconds.
+    pub fn whole_cycles_s(&self) -> Vec<(f64, f64)> {
+        self.whole
+            .iter()
+            .enumerate()
+            .filter(|(_, w)| **w)
+            .map(|(k, _)| (self.boundary_times_s[k], self.boundary_times_s[k + 1]))
+            .collect()
+    }
+}
+
+/// Settings of [`detect_cycles`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct CycleOptions {
+    /// Shortest plausible gait period, s (0.5).
+    pub min_period_s: f64,
+    /// Longest plausible gait period, s (2.5).
+    pub max_period_s: f64,
+    /// Prefix of the channels to take the phase reference from (`"l_hip."`); the channel with
+    /// the largest first-harmonic amplitude among them is used (all channels if none match).
+    pub reference_prefix: String,
+}
+
+impl Default for CycleOptions {
+    fn default() -> Self {
+        CycleOptions { min_period_s: 0.5, max_period_s: 2.5, reference_prefix: "l_hip.".into() }
+    }
+}
+
+/// Normalised multichannel autocorrelation `r(L) = [Σ_c Σ_t x_c(t) x_c(t+L) / (N−L)] /
+/// [Σ_c Σ_t x_c(t)² / N]` of the mean-removed rows, for lags `0..=max_lag`.
+pub fn autocorrelation(data: &DMatrix<f64>, max_lag: usize) -> Vec<f64> {
+    let n = data.ncols();
+    let mut x = data.clone();
+    for mut r in x.row_iter_mut() {
+        let m = r.mean();
+        r.add_scalar_mut(-m);
+    }
+    let e0: f64 = x.iter().map(|v| v * v).sum::<f64>() / n.max(1) as f64;
+    let mut out = Vec::with_capacity(max_lag + 1);
+    for l in 0..=max_lag.min(n.saturating_sub(1)) {
+        let mut s = 0.0;
+        for r in 0..x.nrows() {
+            for t in 0..n - l {
+                s += x[(r, t)] * x[(r, t + l)];
+            }
+        }
+        out.push(if e0 > 0.0 { s / (n - l) as f64 / e0 } else { 0.0 });
+    }
+    out
+}
+
+/// Period (s) and autocorrelation value: the first autocorrelation peak within the plausible
+/// range whose value is ≥ 80 % of the best peak there, refined by a parabola through the peak
+/// and its neighbours. Lags are limited to 75 % of the clip so every lag has overlap.
+pub fn detect_period(data: &DMatrix<f64>, rate_hz: f64, opts: &CycleOptions) -> Option<(f64, f64)> {
+    let n = data.ncols();
+    if n < 8 || !(rate_hz > 0.0) {
+        return None;
+    }
+    let lmin = ((opts.min_period_s * rate_hz).floor() as usize).max(2);
+    let lmax = ((opts.max_period_s * rate_hz).ceil() as usize).min(n * 3 / 4);
+    if lmax <= lmin + 1 {
+        return None;
+    }
+    let r = autocorrelation(data, lmax + 1);
+    let mut peaks = Vec::new();
+    for l in lmin..=lmax.min(r.len().saturating_sub(2)) {
+        if l >= 1 && r[l] > r[l - 1] && r[l] >= r[l + 1] && r[l] > 0.0 {
+            peaks.push(l);
+        }
+    }
+    let best = peaks.iter().map(|&l| r[l]).fold(f64::NEG_INFINITY, f64::max);
+    let &l = peaks.iter().find(|&&l| r[l] >= 0.8 * best)?;
+    let (a, b, c) = (r[l - 1], r[l], r[l + 1]);
+    let den = a - 2.0 * b + c;
+    let d = if den < 0.0 { (0.5 * (a - c) / den).clamp(-0.5, 0.5) } else { 0.0 };
+    let val = b - 0.25 * (a - c) * d;
+    Some(((l as f64 + d) / rate_hz, val))
+}
+
+/// Detect gait cycles: period by [`detect_period`], then boundaries where the first-harmonic
+/// phase of the reference channel (sliding one-period window) passes 0 mod 2π.
+pub fn detect_cycles(data: &DMatrix<f64>, names: &[String], rate_hz: f64, opts: &CycleOptions) -> Cycles {
+    let Some((period, val)) = detect_period(data, rate_hz, opts) else {
+        return Cycles::none();
+    };
+    let n = data.ncols();
+    let p = period * rate_hz; // samples per cycle
+    let w = 2.0 * PI / p;
+    // reference channel: largest fundamental amplitude among the prefixed channels
+    let cand: Vec<usize> = {
+        let c: Vec<usize> = (0..data.nrows()).filter(|&r| names.get(r).is_some_and(|s| s.starts_with(&opts.reference_prefix))).collect();
+        if c.is_empty() {
+            (0..data.nrows()).collect()
+        } else {
+            c
+        }
+    };
+    let amp = |r: usize| -> f64 {
+        let (mut re, mut im) = (0.0, 0.0);
+        let m = data.row(r).mean();
+        for t in 0..n {
+            re += (data[(r, t)] - m) * (w * t as f64).cos();
+            im += (data[(r, t)] - m) * (w * t as f64).sin();
+        }
+        (re * re + im * im).sqrt()
+    };
+    let Some(refc) = cand.iter().copied().max_by(|&a, &b| amp(a).total_cmp(&amp(b))) else {
+        return Cycles::none();
+    };
+    let x: Vec<f64> = data.row(refc).iter().copied().collect();
+    // sliding rectangular window of exactly one period (fractional end weights) around t:
+    // rejects DC and all higher harmonics of the period.
+    let half = p / 2.0;
+    let hi = half.floor() as usize;
+    let frac = half - hi as f64;
+    let valid_lo = hi + 1;
+    if n < 2 * valid_lo + 2 {
+        return Cycles { period_s: Some(period), periodicity: Some(val), reference_channel: names.get(refc).cloned(), ..Cycles::none() };
+    }
+    let valid_hi = n - 1 - valid_lo;
+    let mut phase = vec![0.0; n];
+    let mut ampl = vec![0.0; n];
+    let mut prev_arg: Option<f64> = None;
+    for t in valid_lo..=valid_hi {
+        let (mut re, mut im) = (0.0, 0.0);
+        for s in -(hi as isize) - 1..=(hi as isize) + 1 {
+            let wgt = if s.unsigned_abs() <= hi { 1.0 } else { frac };
+            let i = (t as isize + s) as usize;
+            let a = w * i as f64;
+            re += wgt * x[i] * a.cos();
+            im -= wgt * x[i] * a.sin();
+        }
+        let mut arg = im.atan2(re);
+        if let Some(pa) = prev_arg {
+            while arg - pa > PI {
+                arg -= 2.0 * PI;
+            }
+            while arg - pa < -PI {
+                arg += 2.0 * PI;
+            }
+        }
+        prev_arg = Some(arg);
+        phase[t] = w * t as f64 + arg;
+        ampl[t] = (re * re + im * im).sqrt() * 2.0 / p;
+    }
+    // extrapolate outside the valid range with the nominal frequency
+    for t in 0..valid_lo {
+        phase[t] = phase[valid_lo] - w * (valid_lo - t) as f64;
+        ampl[t] = ampl[valid_lo];
+    }
+    for t in valid_hi + 1..n {
+        phase[t] = phase[valid_hi] + w * (t - valid_hi) as f64;
+        ampl[t] = ampl[valid_hi];
+    }
+    // make phase monotone for crossing search (it is, unless the signal is very irregular)
+    let mut times = Vec::new();
+    for t in 0..n - 1 {
+        let (a, b) = (phase[t], phase[t + 1]);
+        if b <= a {
+            continue;
+        }
+        let k = (b / (2.0 * PI)).floor();
+        let target = 2.0 * PI * k;
+        if a < target && target <= b {
+            let s = (target - a) / (b - a);
+            let tt = t as f64 + s;
+            if times.last().is_none_or(|&l: &f64| tt - l > 0.5 * p) {
+                times.push(tt);
+            }
+        }
+    }
+    let mut med: Vec<f64> = ampl[valid_lo..=valid_hi].to_vec();
+    med.sort_by(f64::total_cmp);
+    let median = med[med.len() / 2];
+    let whole: Vec<bool> = times
+        .windows(2)
+        .map(|ab| {
+            let d = ab[1] - ab[0];
+            let (i0, i1) = (ab[0].ceil() as usize, (ab[1].floor() as usize).min(n - 1));
+            let mean_amp = if i1 >= i0 { ampl[i0..=i1].iter().sum::<f64>() / (i1 - i0 + 1) as f64 } else { 0.0 };
+            d >= 0.75 * p && d <= 1.33 * p && mean_amp >= 0.35 * median
+        })
+        .collect();
+    Cycles {
+        period_s: Some(period),
+        periodicity: Some(val),
+        boundaries: times.iter().map(|t| t.round() as usize).collect(),
+        boundary_times_s: times.iter().map(|t| t / rate_hz).collect(),
+        whole,
+        reference_channel: names.get(refc).cloned(),
+    }
+}
+
+/// Average of cycles `[start, end)` (seconds, into `data` sampled at `rate_hz` from t=0), each
+/// resampled to `samples` points at phases `j / samples`; the end-point gap (mean value at the
+/// cycle ends minus the value at phase 0) is removed with a linear ramp so the result is
+/// exactly periodic. Returns the `channels × samples` matrix.
+pub fn average_cycles(data: &DMatrix<f64>, rate_hz: f64, cycles: &[(f64, f64)], samples: usize) -> DMatrix<f64> {
+    let n = data.ncols();
+    let times: Vec<f64> = (0..n).map(|i| i as f64 / rate_hz).collect();
+    let mut out = DMatrix::zeros(data.nrows(), samples);
+    let mut row = vec![0.0; n];
+    for r in 0..data.nrows() {
+        for (c, v) in row.iter_mut().enumerate() {
+            *v = data[(r, c)];
+        }
+        let mut end_mean = 0.0;
+        for &(a, b) in cycles {
+            for j in 0..samples {
+                out[(r, j)] += interp(&times, &row, a + (b - a) * j as f64 / samples as f64);
+            }
+            end_mean += interp(&times, &row, b);
+        }
+        let k = cycles.len().max(1) as f64;
+        end_mean /= k;
+        for j in 0..samples {
+            out[(r, j)] /= k;
+        }
+        let gap = end_mean - out[(r, 0)];
+        for j in 0..samples {
+            out[(r, j)] -= gap * j as f64 / samples as f64;
+        }
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn gait(rate: f64, secs: f64, period: f64, drift: f64) -> (DMatrix<f64>, Vec<String>) {
+        let n = (secs * rate) as usize;
+        let names = vec!["l_hip.x".to_string(), "r_hip.x".to_string(), "l_knee.x".to_string()];
+        let m = DMatrix::from_fn(3, n, |r, c| {
+            let t = c as f64 / rate;
+            let ph = 2.0 * PI * t / period;
+            match r {
+                0 => 0.5 * ph.cos() + 0.1 * (2.0 * ph).sin() + drift * t,
+                1 => 0.5 * (ph + PI).cos(),
+                _ => 0.6 * (2.0 * ph).cos() + 0.3 * ph.sin(),
+            }
+        });
+        (m, names)
+    }
+
+    #[test]
+    fn interp_is_exact_on_samples_and_linear_for_two() {
+        let t = [0.0, 1.0, 3.0];
+        let y = [1.0, 2.0, 0.0];
+        assert_eq!(interp(&t, &y, 1.0), 2.0);
+        assert_eq!(interp(&t, &y, -1.0), 1.0);
+        assert!((interp(&[0.0, 2.0], &[0.0, 4.0], 0.5) - 1.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn period_and_boundaries_on_synthetic_gait() {
+        let (m, names) = gait(120.0, 6.0, 1.1, 0.0);
+        let c = detect_cycles(&m, &names, 120.0, &CycleOptions::default());
+        assert!((c.period_s.unwrap() - 1.1).abs() < 0.005, "{:?}", c.period_s);
+        assert_eq!(c.reference_channel.as_deref(), Some("l_hip.x"));
+        // boundaries at maxima of cos(ph): t = k * 1.1
+        for t in &c.boundary_times_s {
+            let k = (t / 1.1).round();
+            assert!((t - k * 1.1).abs() < 0.01, "{t}");
+        }
+        assert!(c.count() >= 4, "{}", c.count());
+    }
+
+    #[test]
+    fn average_is_periodic_with_drift() {
+        let (m, names) = gait(120.0, 6.0, 1.0, 0.2);
+        let c = detect_cycles(&m, &names, 120.0, &CycleOptions::default());
+        let avg = average_cycles(&m, 120.0, &c.whole_cycles_s(), 100);
+        for r in 0..3 {
+            let jump = (avg[(r, 0)] - avg[(r, 99)]).abs();
+            let max_step = (0..99).map(|j| (avg[(r, j + 1)] - avg[(r, j)]).abs()).fold(0.0, f64::max);
+            assert!(jump <= 1.2 * max_step, "row {r}: wrap jump {jump} vs steps {max_step}");
+        }
+    }
+
+    #[test]
+    fn no_period_in_noise_free_constant() {
+        let m = DMatrix::from_element(3, 500, 1.0);
+        assert!(detect_period(&m, 120.0, &CycleOptions::default()).is_none());
+        let m = DMatrix::from_element(3, 3, 1.0);
+        assert_eq!(detect_cycles(&m, &[], 120.0, &CycleOptions::default()), Cycles::none());
+    }
+}
