@@ -1,1 +1,32 @@
-//! MuJoCo harness for synergait (see issue: sim). Implements [`firmware_bridge::ServoBus`].
+//! MuJoCo harness for synergait: replaces the servo bus in simulation.
+//!
+//! - [`config`]: robot configs (joint-name map onto an MJCF model) and scene configs (TOML).
+//! - [`scene`]: builds one MJCF scene with a floor and N prefixed robot copies.
+//! - [`model`]: resolves a robot's names to MuJoCo indices once.
+//! - [`servo`]: servo model (bus latency, velocity limit, position limits).
+//! - [`sensors`]: IMU, foot contacts, ground truth.
+//! - [`harness`]: [`World`] (lock-step stepping) and [`Harness`]/[`RobotBus`], which implement
+//!   [`firmware_bridge::ServoBus`].
+//!
+//! Units: radians, rad/s, N·m, N, metres, seconds. World frame: Z up, floor at z = 0.
+//!
+//! MuJoCo (3.17.0) is linked dynamically through `mujoco-rs`; install it once with
+//! `scripts/setup-mujoco.sh`.
+
+pub mod config;
+pub mod error;
+pub mod harness;
+pub mod model;
+pub mod scene;
+pub mod sensors;
+pub mod servo;
+
+pub use config::{ImuSource, Integrator, JointConfig, Placement, RobotConfig, SceneConfig, ServoConfig};
+pub use error::{Result, SimError};
+pub use harness::{Harness, RobotBus, World};
+pub use sensors::{BaseState, FootContact, FootContacts, ImuReading};
+
+/// The MuJoCo library version this crate runs against (e.g. `"3.17.0"`).
+pub fn mujoco_version() -> &'static str {
+    mujoco_rs::mujoco_version()
+}

@@ -1,0 +1,423 @@
+//! Robot and scene configuration (TOML). Paths inside a file are relative to that file.
+//!
+//! A **robot config** maps the bus joints (project names, bus index order) onto an MJCF model:
+//! MJCF joint and actuator names, direction sign and zero offset, the standing pose, the IMU, the
+//! feet and servo parameters. See `config/sim/op3.toml` and `config/menagerie-op3.toml`.
+//!
+//! A **scene config** sets the physics and control periods and places robots. See
+//! `config/sim/scene.toml`.
+
+use std::path::{Path, PathBuf};
+
+use serde::Deserialize;
+
+use crate::error::{Result, SimError};
+
+/// How the IMU readings are obtained from the MJCF model.
+#[derive(Debug, Clone, PartialEq)]
+pub enum ImuSource {
+    /// The model has these sensors (names without scene prefix): `framequat` (world-frame
+    /// orientation), `gyro` (rad/s, IMU frame), `accelerometer` (m/s², IMU frame).
+    Sensors {
+        /// Name of the `framequat` sensor.
+        quat: String,
+        /// Name of the `gyro` sensor.
+        gyro: String,
+        /// Name of the `accelerometer` sensor.
+        accel: String,
+    },
+    /// The harness adds the three sensors at this site (for models without an IMU).
+    Site(String),
+}
+
+/// Servo model parameters shared by all joints of a robot. `None` keeps the MJCF actuator value.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ServoConfig {
+    /// Proportional gain, N·m/rad (position actuator `kp`).
+    pub kp: Option<f64>,
+    /// Derivative gain, N·m·s/rad (position actuator `kv`).
+    pub kv: Option<f64>,
+    /// Symmetric torque limit, N·m (actuator `forcerange`).
+    pub torque_limit: Option<f64>,
+    /// Maximum setpoint speed, rad/s (the servo's profile velocity); `None` = unlimited.
+    pub velocity_limit: Option<f64>,
+    /// Bus latency in control ticks: targets written before tick k act from tick k + latency.
+    pub latency_ticks: usize,
+}
+
+impl Default for ServoConfig {
+    fn default() -> Self {
+        Self { kp: None, kv: None, torque_limit: None, velocity_limit: None, latency_ticks: 1 }
+    }
+}
+
+/// One bus joint and where it lives in the MJCF model.
+#[derive(Debug, Clone, PartialEq)]
+pub struct JointConfig {
+    /// Name on the bus (the project's joint name).
+    pub name: String,
+    /// MJCF hinge joint name (without scene prefix).
+    pub mjcf_joint: String,
+    /// MJCF position actuator name (without scene prefix).
+    pub actuator: String,
+    /// +1 or -1: `q_mjcf = offset + sign * q_bus` (radians).
+    pub sign: f64,
+    /// Zero offset, radians in the MJCF joint frame.
+    pub offset: f64,
+    /// Standing-pose target, radians in the bus frame.
+    pub stand: f64,
+}
+
+/// A robot: its MJCF model and the joint-name map.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RobotConfig {
+    /// The config file this came from (for error messages).
+    pub path: PathBuf,
+    /// Human-readable name.
+    pub name: String,
+    /// The MJCF file (robot or scene); resolved, absolute.
+    pub mjcf: PathBuf,
+    /// The robot's root body (carries the free joint).
+    pub root_body: String,
+    /// IMU source.
+    pub imu: ImuSource,
+    /// Bodies whose contacts count as the left foot.
+    pub left_foot: Vec<String>,
+    /// Bodies whose contacts count as the right foot.
+    pub right_foot: Vec<String>,
+    /// Servo parameters.
+    pub servo: ServoConfig,
+    /// Bus joints in bus index order.
+    pub joints: Vec<JointConfig>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RobotFile {
+    name: Option<String>,
+    mjcf: String,
+    root_body: String,
+    imu: ImuFile,
+    feet: FeetFile,
+    #[serde(default)]
+    servo: ServoFile,
+    joint: Vec<JointFile>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ImuFile {
+    site: Option<String>,
+    quat_sensor: Option<String>,
+    gyro_sensor: Option<String>,
+    accel_sensor: Option<String>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct FeetFile {
+    left: Vec<String>,
+    right: Vec<String>,
+}
+
+#[derive(Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+struct ServoFile {
+    kp: Option<f64>,
+    kv: Option<f64>,
+    torque_limit: Option<f64>,
+    velocity_limit: Option<f64>,
+    latency_ticks: Option<usize>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct JointFile {
+    name: String,
+    mjcf: Option<String>,
+    actuator: Option<String>,
+    sign: Option<f64>,
+    offset: Option<f64>,
+    stand: Option<f64>,
+}
+
+fn read(path: &Path) -> Result<String> {
+    std::fs::read_to_string(path).map_err(|source| SimError::Io { path: path.to_path_buf(), source })
+}
+
+fn resolve(base_file: &Path, rel: &str) -> PathBuf {
+    let p = Path::new(rel);
+    let joined = if p.is_absolute() {
+        p.to_path_buf()
+    } else {
+        base_file.parent().unwrap_or(Path::new(".")).join(p)
+    };
+    std::fs::canonicalize(&joined).unwrap_or(joined)
+}
+
+fn field(path: &Path, field: impl Into<String>, reason: impl Into<String>) -> SimError {
+    SimError::Field { path: path.to_path_buf(), field: field.into(), reason: reason.into() }
+}
+
+fn positive(path: &Path, name: &str, v: Option<f64>) -> Result<Option<f64>> {
+    match v {
+        Some(x) if !(x.is_finite() && x > 0.0) => {
+            Err(field(path, name, format!("must be a positive finite number, got {x}")))
+        }
+        _ => Ok(v),
+    }
+}
+
+impl RobotConfig {
+    /// Loads a robot config from a TOML file. The MJCF path is resolved relative to the file.
+    pub fn load(path: impl AsRef<Path>) -> Result<Self> {
+        let path = path.as_ref();
+        let text = read(path)?;
+        Self::parse(&text, path)
+    }
+
+    /// Parses robot-config TOML `text` as if read from `path` (relative paths resolve from it).
+    pub fn parse(text: &str, path: &Path) -> Result<Self> {
+        let f: RobotFile =
+            toml::from_str(text).map_err(|source| SimError::Toml { path: path.to_path_buf(), source })?;
+        let mjcf = resolve(path, &f.mjcf);
+        if !mjcf.is_file() {
+            return Err(field(path, "mjcf", format!("MJCF file {} does not exist", mjcf.display())));
+        }
+        let imu = match (f.imu.site, f.imu.quat_sensor, f.imu.gyro_sensor, f.imu.accel_sensor) {
+            (Some(site), None, None, None) => ImuSource::Site(site),
+            (None, Some(quat), Some(gyro), Some(accel)) => ImuSource::Sensors { quat, gyro, accel },
+            _ => {
+                return Err(field(
+                    path,
+                    "imu",
+                    "give either `site` alone, or all of `quat_sensor`, `gyro_sensor`, `accel_sensor`",
+                ))
+            }
+        };
+        if f.feet.left.is_empty() || f.feet.right.is_empty() {
+            return Err(field(path, "feet", "`left` and `right` must each name at least one body"));
+        }
+        let servo = ServoConfig {
+            kp: positive(path, "servo.kp", f.servo.kp)?,
+            kv: match f.servo.kv {
+                Some(x) if !(x.is_finite() && x >= 0.0) => {
+                    return Err(field(path, "servo.kv", format!("must be >= 0, got {x}")))
+                }
+                v => v,
+            },
+            torque_limit: positive(path, "servo.torque_limit", f.servo.torque_limit)?,
+            velocity_limit: positive(path, "servo.velocity_limit", f.servo.velocity_limit)?,
+            latency_ticks: f.servo.latency_ticks.unwrap_or(1),
+        };
+        if servo.latency_ticks > 64 {
+            return Err(field(path, "servo.latency_ticks", "must be at most 64"));
+        }
+        if f.joint.is_empty() {
+            return Err(field(path, "joint", "at least one [[joint]] is needed"));
+        }
+        let mut joints = Vec::with_capacity(f.joint.len());
+        for (i, j) in f.joint.into_iter().enumerate() {
+            if joints.iter().any(|k: &JointConfig| k.name == j.name) {
+                return Err(field(path, format!("joint[{i}].name"), format!("duplicate joint '{}'", j.name)));
+            }
+            let sign = j.sign.unwrap_or(1.0);
+            if sign != 1.0 && sign != -1.0 {
+                return Err(field(path, format!("joint[{i}].sign"), format!("must be 1 or -1, got {sign}")));
+            }
+            let offset = j.offset.unwrap_or(0.0);
+            let stand = j.stand.unwrap_or(0.0);
+            for (n, v) in [("offset", offset), ("stand", stand)] {
+                if !v.is_finite() {
+                    return Err(field(path, format!("joint[{i}].{n}"), "must be finite"));
+                }
+            }
+            let mjcf_joint = j.mjcf.unwrap_or_else(|| j.name.clone());
+            let actuator = j.actuator.unwrap_or_else(|| format!("{mjcf_joint}_act"));
+            joints.push(JointConfig { name: j.name, mjcf_joint, actuator, sign, offset, stand });
+        }
+        Ok(Self {
+            path: path.to_path_buf(),
+            name: f.name.unwrap_or_else(|| {
+                path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default()
+            }),
+            mjcf,
+            root_body: f.root_body,
+            imu,
+            left_foot: f.feet.left,
+            right_foot: f.feet.right,
+            servo,
+            joints,
+        })
+    }
+
+    /// Standing pose in bus order, radians (bus frame).
+    pub fn stand_pose(&self) -> Vec<f64> {
+        self.joints.iter().map(|j| j.stand).collect()
+    }
+}
+
+/// MuJoCo integrator for the scene (those that support split `mj_step1`/`mj_step2` stepping).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Integrator {
+    /// Semi-implicit Euler.
+    Euler,
+    /// Implicit in velocity.
+    Implicit,
+    /// Implicit in velocity, without the Coriolis terms (MuJoCo's recommended default).
+    Implicitfast,
+}
+
+impl Integrator {
+    /// The MJCF attribute value.
+    pub fn mjcf_name(self) -> &'static str {
+        match self {
+            Integrator::Euler => "Euler",
+            Integrator::Implicit => "implicit",
+            Integrator::Implicitfast => "implicitfast",
+        }
+    }
+}
+
+/// Where one robot stands in the world (world frame, Z up). The height is chosen automatically
+/// so that the lowest collision geom touches the floor at z = 0.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Placement {
+    /// The robot.
+    pub robot: RobotConfig,
+    /// X position of the root body, metres.
+    pub x: f64,
+    /// Y position of the root body, metres.
+    pub y: f64,
+    /// Heading about world Z, radians.
+    pub yaw: f64,
+}
+
+/// A scene: periods, integrator, robots.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SceneConfig {
+    /// Physics time step, seconds (default 0.002).
+    pub physics_dt: f64,
+    /// Control period (one bus cycle), seconds (default 0.008); an integer multiple of `physics_dt`.
+    pub control_dt: f64,
+    /// Integrator (default implicitfast).
+    pub integrator: Integrator,
+    /// The robots, index = robot index in the harness.
+    pub robots: Vec<Placement>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct SceneFile {
+    physics_dt: Option<f64>,
+    control_dt: Option<f64>,
+    integrator: Option<Integrator>,
+    #[serde(default)]
+    robot: Vec<PlacementFile>,
+    grid: Option<GridFile>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct PlacementFile {
+    config: String,
+    #[serde(default)]
+    x: f64,
+    #[serde(default)]
+    y: f64,
+    #[serde(default)]
+    yaw: f64,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct GridFile {
+    config: String,
+    count: usize,
+    spacing: f64,
+}
+
+/// Default physics step, seconds.
+pub const DEFAULT_PHYSICS_DT: f64 = 0.002;
+/// Default control period, seconds.
+pub const DEFAULT_CONTROL_DT: f64 = 0.008;
+
+impl SceneConfig {
+    /// One robot at the origin, default periods (2 ms physics, 8 ms control).
+    pub fn single(robot: RobotConfig) -> Self {
+        Self::grid(robot, 1, 1.0)
+    }
+
+    /// `count` copies of `robot` on a square grid with `spacing` metres between neighbours.
+    pub fn grid(robot: RobotConfig, count: usize, spacing: f64) -> Self {
+        let side = (count as f64).sqrt().ceil().max(1.0) as usize;
+        let robots = (0..count)
+            .map(|i| Placement {
+                robot: robot.clone(),
+                x: (i % side) as f64 * spacing,
+                y: (i / side) as f64 * spacing,
+                yaw: 0.0,
+            })
+            .collect();
+        Self {
+            physics_dt: DEFAULT_PHYSICS_DT,
+            control_dt: DEFAULT_CONTROL_DT,
+            integrator: Integrator::Implicitfast,
+            robots,
+        }
+    }
+
+    /// Loads a scene config; robot config paths resolve relative to the scene file.
+    pub fn load(path: impl AsRef<Path>) -> Result<Self> {
+        let path = path.as_ref();
+        let text = read(path)?;
+        let f: SceneFile =
+            toml::from_str(&text).map_err(|source| SimError::Toml { path: path.to_path_buf(), source })?;
+        let mut robots = Vec::new();
+        for p in &f.robot {
+            let robot = RobotConfig::load(resolve(path, &p.config))?;
+            for (n, v) in [("x", p.x), ("y", p.y), ("yaw", p.yaw)] {
+                if !v.is_finite() {
+                    return Err(field(path, format!("robot.{n}"), "must be finite"));
+                }
+            }
+            robots.push(Placement { robot, x: p.x, y: p.y, yaw: p.yaw });
+        }
+        if let Some(g) = &f.grid {
+            if !(g.spacing.is_finite() && g.spacing > 0.0) {
+                return Err(field(path, "grid.spacing", "must be a positive number of metres"));
+            }
+            let robot = RobotConfig::load(resolve(path, &g.config))?;
+            robots.extend(Self::grid(robot, g.count, g.spacing).robots);
+        }
+        if robots.is_empty() {
+            return Err(field(path, "robot", "the scene places no robot (add [[robot]] or [grid])"));
+        }
+        let cfg = Self {
+            physics_dt: f.physics_dt.unwrap_or(DEFAULT_PHYSICS_DT),
+            control_dt: f.control_dt.unwrap_or(DEFAULT_CONTROL_DT),
+            integrator: f.integrator.unwrap_or(Integrator::Implicitfast),
+            robots,
+        };
+        cfg.substeps().map_err(|e| field(path, "control_dt", e.to_string()))?;
+        Ok(cfg)
+    }
+
+    /// Physics steps per control tick: `control_dt / physics_dt`, which must be a whole number ≥ 1.
+    pub fn substeps(&self) -> Result<usize> {
+        let (p, c) = (self.physics_dt, self.control_dt);
+        if !(p.is_finite() && p > 0.0 && c.is_finite() && c > 0.0) {
+            return Err(SimError::Rates(format!(
+                "physics_dt ({p} s) and control_dt ({c} s) must be positive"
+            )));
+        }
+        let n = (c / p).round();
+        if n < 1.0 || ((n * p) - c).abs() > 1e-9 * c.max(1e-3) {
+            return Err(SimError::Rates(format!(
+                "control_dt ({c} s) must be a whole multiple (>= 1) of physics_dt ({p} s)"
+            )));
+        }
+        Ok(n as usize)
+    }
+}

@@ -1,0 +1,602 @@
+//! The simulated servo bus: a MuJoCo scene with N robots, stepped in lock-step with the control
+//! loop, each robot exposed as a [`firmware_bridge::ServoBus`].
+//!
+//! Timing: one control tick ([`World::tick`]) = `control_dt / physics_dt` physics steps
+//! (default 8 ms / 2 ms = 4). The control loop reads states, writes targets, then calls `tick`.
+//! Targets act after the servo's bus latency (default one tick, see [`crate::servo`]). States
+//! read between ticks are the state at the end of the last tick (`age_s = 0`). Stepping is
+//! single-threaded and deterministic: the same config and inputs give bit-identical states.
+//!
+//! Units: radians, rad/s, N·m, seconds; world frame Z up.
+
+use std::time::Duration;
+
+use firmware_bridge::bus::DeviceInfo;
+use firmware_bridge::{BusError, JointCommand, JointState, ServoBus};
+use mujoco_rs::prelude::*;
+
+use crate::config::SceneConfig;
+use crate::error::{Result, SimError};
+use crate::model::RobotMap;
+use crate::scene::scene_mjcf;
+use crate::sensors::{self, BaseState, FootContacts, GeomOwner, ImuReading};
+use crate::servo::ServoChain;
+
+/// Clearance between the lowest collision geom and the floor at reset, metres.
+const RESET_CLEARANCE: f64 = 0.0005;
+
+#[derive(Debug)]
+struct Robot {
+    map: RobotMap,
+    servo: ServoChain,
+    /// Position gain, bias and force range per joint as configured (restored on torque on).
+    gains: Vec<[f64; 3]>,
+    torque_on: bool,
+    /// Placement (x, y, yaw) for reset.
+    placement: [f64; 3],
+    /// Collision geoms of this robot (for placing it on the floor at reset).
+    collision_geoms: Vec<usize>,
+}
+
+/// A MuJoCo scene with one or more robots. Owns the model and data.
+pub struct World {
+    data: MjData<Box<MjModel>>,
+    robots: Vec<Robot>,
+    owners: Vec<GeomOwner>,
+    feet: Vec<FootContacts>,
+    substeps: usize,
+    physics_dt: f64,
+    control_dt: f64,
+    ticks: u64,
+    mjcf: String,
+}
+
+impl std::fmt::Debug for World {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("World")
+            .field("robots", &self.robots.len())
+            .field("substeps", &self.substeps)
+            .field("ticks", &self.ticks)
+            .finish()
+    }
+}
+
+impl World {
+    /// Builds the scene of `cfg` (see [`crate::scene`]), resolves every robot's joint map, applies
+    /// the servo parameters and resets all robots to their standing pose on the floor.
+    pub fn new(cfg: &SceneConfig) -> Result<Self> {
+        let substeps = cfg.substeps()?;
+        if cfg.robots.is_empty() {
+            return Err(SimError::Rates("the scene has no robot".into()));
+        }
+        let mjcf = scene_mjcf(cfg);
+        let robots_list = || {
+            let mut v: Vec<String> = cfg.robots.iter().map(|p| p.robot.path.display().to_string()).collect();
+            v.dedup();
+            v.join(", ")
+        };
+        let mut model = MjModel::from_xml_string(&mjcf)
+            .map_err(|e| SimError::Load { robots: robots_list(), message: e.to_string() })?;
+
+        let mut maps = Vec::with_capacity(cfg.robots.len());
+        for (i, p) in cfg.robots.iter().enumerate() {
+            maps.push(RobotMap::resolve(&model, i, &p.robot)?);
+        }
+        // Servo parameters into the actuators.
+        let mut all_gains = Vec::with_capacity(maps.len());
+        for (map, p) in maps.iter().zip(&cfg.robots) {
+            let s = &p.robot.servo;
+            let mut gains = Vec::with_capacity(map.joints.len());
+            for j in &map.joints {
+                let a = j.actuator;
+                let kp = s.kp.unwrap_or(model.actuator_gainprm()[a][0]);
+                let kv = s.kv.unwrap_or(-model.actuator_biasprm()[a][2]);
+                let tl = s.torque_limit.unwrap_or_else(|| {
+                    if model.actuator_forcelimited()[a] {
+                        model.actuator_forcerange()[a][1]
+                    } else {
+                        f64::INFINITY
+                    }
+                });
+                gains.push([kp, kv, tl]);
+            }
+            all_gains.push(gains);
+        }
+        for (map, gains) in maps.iter().zip(&all_gains) {
+            for (j, g) in map.joints.iter().zip(gains) {
+                set_actuator(&mut model, j.actuator, g[0], g[1], g[2]);
+            }
+        }
+        let owners = sensors::geom_owners(&model, &maps);
+        let nbody_root: Vec<usize> = model.body_rootid().iter().map(|&r| r as usize).collect();
+        let geom_body: Vec<usize> = model.geom_bodyid().iter().map(|&b| b as usize).collect();
+        let mut robots = Vec::with_capacity(maps.len());
+        for ((map, gains), p) in maps.into_iter().zip(all_gains).zip(&cfg.robots) {
+            let ranges: Vec<[f64; 2]> = map.joints.iter().map(|j| j.range).collect();
+            let stand: Vec<f64> = map.joints.iter().zip(&map.stand).map(|(j, &q)| j.to_mjcf(q)).collect();
+            let servo = ServoChain::new(
+                &ranges,
+                &stand,
+                p.robot.servo.latency_ticks,
+                p.robot.servo.velocity_limit,
+                cfg.physics_dt,
+            );
+            let root = map.root_body;
+            let collision_geoms = (0..geom_body.len())
+                .filter(|&g| {
+                    nbody_root[geom_body[g]] == root
+                        && (model.geom_contype()[g] != 0 || model.geom_conaffinity()[g] != 0)
+                })
+                .collect();
+            robots.push(Robot {
+                map,
+                servo,
+                gains,
+                torque_on: true,
+                placement: [p.x, p.y, p.yaw],
+                collision_geoms,
+            });
+        }
+        let n = robots.len();
+        let mut world = World {
+            data: MjData::new(Box::new(model)),
+            robots,
+            owners,
+            feet: vec![FootContacts::default(); n],
+            substeps,
+            physics_dt: cfg.physics_dt,
+            control_dt: cfg.control_dt,
+            ticks: 0,
+            mjcf,
+        };
+        world.reset();
+        Ok(world)
+    }
+
+    /// Resets time to 0 and every robot to its standing pose, at rest, feet on the floor, torque on.
+    pub fn reset(&mut self) {
+        self.data.reset();
+        self.ticks = 0;
+        for r in 0..self.robots.len() {
+            let robot = &self.robots[r];
+            let [x, y, yaw] = robot.placement;
+            let (p, d) = (robot.map.free_qpos, robot.map.free_dof);
+            let stand: Vec<f64> =
+                robot.map.joints.iter().zip(&robot.map.stand).map(|(j, &q)| j.to_mjcf(q)).collect();
+            {
+                let qpos = self.data.qpos_mut();
+                qpos[p] = x;
+                qpos[p + 1] = y;
+                qpos[p + 2] = 1.0;
+                let (s, c) = (0.5 * yaw).sin_cos();
+                qpos[p + 3..p + 7].copy_from_slice(&[c, 0.0, 0.0, s]);
+                for (j, &q) in robot.map.joints.iter().zip(&stand) {
+                    qpos[j.qpos_adr] = q.max(j.range[0]).min(j.range[1]);
+                }
+            }
+            self.data.qvel_mut()[d..d + 6].fill(0.0);
+            self.robots[r].servo.hold(&stand);
+            self.set_torque_of(r, true);
+        }
+        // Put each robot's lowest collision point on the floor.
+        self.data.kinematics();
+        for r in 0..self.robots.len() {
+            let low = self.lowest_point(r);
+            let p = self.robots[r].map.free_qpos;
+            if low.is_finite() {
+                self.data.qpos_mut()[p + 2] += RESET_CLEARANCE - low;
+            }
+        }
+        for r in 0..self.robots.len() {
+            self.apply_setpoints(r);
+        }
+        self.data.forward();
+        sensors::accumulate_foot_contacts(&self.data, &self.owners, &mut self.feet);
+    }
+
+    fn lowest_point(&self, r: usize) -> f64 {
+        let m = self.data.model();
+        let aabb = m.geom_aabb();
+        let xpos = self.data.geom_xpos();
+        let xmat = self.data.geom_xmat();
+        let mut low = f64::INFINITY;
+        for &g in &self.robots[r].collision_geoms {
+            let (c, h) = (&aabb[g][0..3], &aabb[g][3..6]);
+            let row = &xmat[g][6..9];
+            let z = xpos[g][2] + (0..3).map(|k| row[k] * c[k] - row[k].abs() * h[k]).sum::<f64>();
+            low = low.min(z);
+        }
+        low
+    }
+
+    fn apply_setpoints(&mut self, r: usize) {
+        let robot = &self.robots[r];
+        let ctrl = self.data.ctrl_mut();
+        for (j, &s) in robot.map.joints.iter().zip(robot.servo.setpoints()) {
+            ctrl[j.actuator] = s;
+        }
+    }
+
+    fn set_torque_of(&mut self, r: usize, on: bool) {
+        let robot = &mut self.robots[r];
+        robot.torque_on = on;
+        // SAFETY: only actuator parameters change; no size, index or address table does.
+        let model = unsafe { self.data.model_mut() };
+        for (j, g) in robot.map.joints.iter().zip(&robot.gains) {
+            if on {
+                set_actuator(model, j.actuator, g[0], g[1], g[2]);
+            } else {
+                set_actuator(model, j.actuator, 0.0, 0.0, g[2]);
+            }
+        }
+    }
+
+    /// Advances one control tick: every robot's pending targets enter its latency line, then
+    /// `substeps` physics steps run, each with rate-limited servo setpoints. No allocation.
+    pub fn tick(&mut self) {
+        for r in &mut self.robots {
+            r.servo.begin_tick();
+        }
+        for s in 0..self.substeps {
+            for r in 0..self.robots.len() {
+                let robot = &mut self.robots[r];
+                let sp = robot.servo.step();
+                let ctrl = self.data.ctrl_mut();
+                for (j, &v) in robot.map.joints.iter().zip(sp) {
+                    ctrl[j.actuator] = v;
+                }
+            }
+            // Split step: forward pass (step1) of this state was done at the end of the
+            // previous step or by reset, so only actuation/acceleration/integration remain.
+            self.data.step2();
+            if s + 1 == self.substeps {
+                // Contacts and constraint forces are consistent right after step2.
+                sensors::accumulate_foot_contacts(&self.data, &self.owners, &mut self.feet);
+            }
+            self.data.step1();
+        }
+        self.ticks += 1;
+    }
+
+    /// Runs `n` ticks with the present targets.
+    pub fn run_ticks(&mut self, n: u64) {
+        for _ in 0..n {
+            self.tick();
+        }
+    }
+
+    /// Number of robots.
+    pub fn robot_count(&self) -> usize {
+        self.robots.len()
+    }
+
+    /// The servo bus of robot `index` (borrows the world until dropped).
+    pub fn bus(&mut self, index: usize) -> Result<RobotBus<'_>> {
+        self.check(index)?;
+        Ok(RobotBus { world: self, index })
+    }
+
+    fn check(&self, index: usize) -> Result<()> {
+        if index < self.robots.len() {
+            Ok(())
+        } else {
+            Err(SimError::NoSuchRobot { index, count: self.robots.len() })
+        }
+    }
+
+    /// Bus joint names of robot `index` (bus order), or `None` for an unknown robot.
+    pub fn joint_names(&self, index: usize) -> Option<&[String]> {
+        self.robots.get(index).map(|r| r.map.joint_names.as_slice())
+    }
+
+    /// Standing pose of robot `index`, bus order, radians (bus frame).
+    pub fn stand_pose(&self, index: usize) -> Option<&[f64]> {
+        self.robots.get(index).map(|r| r.map.stand.as_slice())
+    }
+
+    /// Simulated time, seconds since reset.
+    pub fn time(&self) -> f64 {
+        self.data.time()
+    }
+
+    /// Control ticks since reset.
+    pub fn ticks(&self) -> u64 {
+        self.ticks
+    }
+
+    /// Physics step, seconds.
+    pub fn physics_dt(&self) -> f64 {
+        self.physics_dt
+    }
+
+    /// Control period, seconds.
+    pub fn control_dt(&self) -> f64 {
+        self.control_dt
+    }
+
+    /// Physics steps per control tick.
+    pub fn substeps(&self) -> usize {
+        self.substeps
+    }
+
+    /// IMU of robot `index` at the end of the last tick.
+    pub fn imu(&self, index: usize) -> Result<ImuReading> {
+        self.check(index)?;
+        Ok(sensors::read_imu(&self.data, &self.robots[index].map))
+    }
+
+    /// Foot contacts of robot `index` during the last physics step of the last tick.
+    pub fn foot_contacts(&self, index: usize) -> Result<FootContacts> {
+        self.check(index)?;
+        Ok(self.feet[index])
+    }
+
+    /// Ground-truth base pose and velocity of robot `index` (world frame), for tests.
+    pub fn base_state(&self, index: usize) -> Result<BaseState> {
+        self.check(index)?;
+        Ok(sensors::read_base(&self.data, &self.robots[index].map))
+    }
+
+    /// Total mass of the scene's bodies, kg.
+    pub fn total_mass(&self) -> f64 {
+        self.data.model().body_mass().iter().sum()
+    }
+
+    /// The generated scene MJCF text (absolute paths inside).
+    pub fn scene_mjcf(&self) -> &str {
+        &self.mjcf
+    }
+
+    /// The MuJoCo model (read-only).
+    pub fn model(&self) -> &MjModel {
+        self.data.model()
+    }
+
+    /// The MuJoCo data (read-only), e.g. for a viewer.
+    pub fn data(&self) -> &MjData<Box<MjModel>> {
+        &self.data
+    }
+
+    /// Copies the full physics state (time, qpos, qvel, act, ctrl, ...) into `out`, for
+    /// determinism checks; returns the number of values. `out` must hold
+    /// [`World::state_len`] values (extra entries are left alone).
+    pub fn read_physics_state(&self, out: &mut [f64]) -> usize {
+        self.data.read_state_into(FULL_PHYSICS, out)
+    }
+
+    /// Length of the state vector of [`World::read_physics_state`].
+    pub fn state_len(&self) -> usize {
+        self.data.model().state_size(FULL_PHYSICS)
+    }
+}
+
+/// `mjSTATE_FULLPHYSICS` (time, qpos, qvel, act, history, plugin state).
+const FULL_PHYSICS: u32 = mujoco_rs::mujoco_c::mjtState::mjSTATE_FULLPHYSICS as u32;
+
+fn set_actuator(model: &mut MjModel, a: usize, kp: f64, kv: f64, torque_limit: f64) {
+    // SAFETY: changes parameter values only, never sizes or indices.
+    unsafe {
+        let m = model.ffi_mut();
+        let gain = m.actuator_gainprm.add(a * mujoco_rs::mujoco_c::mjNGAIN as usize);
+        *gain = kp;
+        let bias = m.actuator_biasprm.add(a * mujoco_rs::mujoco_c::mjNBIAS as usize);
+        *bias.add(1) = -kp;
+        *bias.add(2) = -kv;
+        if torque_limit.is_finite() {
+            *m.actuator_forcelimited.add(a) = true;
+            *m.actuator_forcerange.add(2 * a) = -torque_limit;
+            *m.actuator_forcerange.add(2 * a + 1) = torque_limit;
+        }
+    }
+}
+
+/// The servo bus of one robot in a [`World`]. Writing targets does not advance time; call
+/// [`World::tick`] (or [`Harness::tick`]) for that.
+pub struct RobotBus<'w> {
+    world: &'w mut World,
+    index: usize,
+}
+
+impl RobotBus<'_> {
+    /// The robot index in the world.
+    pub fn index(&self) -> usize {
+        self.index
+    }
+}
+
+fn write_targets(world: &mut World, r: usize, targets: &[JointCommand]) -> std::result::Result<(), BusError> {
+    let robot = &mut world.robots[r];
+    let n = robot.map.joints.len();
+    if targets.len() != n {
+        return Err(BusError::Config(format!(
+            "write_targets: got {} targets, robot {} has {} joints",
+            targets.len(),
+            r,
+            n
+        )));
+    }
+    if let Some(i) = targets.iter().position(|t| !t.position.is_finite()) {
+        return Err(BusError::Config(format!(
+            "write_targets: target for joint '{}' is not finite ({})",
+            robot.map.joint_names[i], targets[i].position
+        )));
+    }
+    for (i, (j, t)) in robot.map.joints.iter().zip(targets).enumerate() {
+        let q = j.to_mjcf(t.position);
+        robot.servo.write(i, q);
+    }
+    Ok(())
+}
+
+fn read_states(world: &World, r: usize, out: &mut [JointState]) -> std::result::Result<(), BusError> {
+    let robot = &world.robots[r];
+    if out.len() != robot.map.joints.len() {
+        return Err(BusError::Config(format!(
+            "read_states: buffer holds {} states, robot {} has {} joints",
+            out.len(),
+            r,
+            robot.map.joints.len()
+        )));
+    }
+    let qpos = world.data.qpos();
+    let qvel = world.data.qvel();
+    let force = world.data.actuator_force();
+    for (j, s) in robot.map.joints.iter().zip(out.iter_mut()) {
+        *s = JointState {
+            position: j.to_bus(qpos[j.qpos_adr]),
+            velocity: j.sign * qvel[j.dof_adr],
+            effort: j.sign * force[j.force_adr],
+            effort_is_current: false,
+            temperature_c: f64::NAN,
+            hardware_error: 0,
+            age_s: 0.0,
+        };
+    }
+    Ok(())
+}
+
+fn safe_state(world: &mut World, r: usize) {
+    let robot = &mut world.robots[r];
+    let qpos = world.data.qpos();
+    let n = robot.map.joints.len();
+    // Hold the present pose: no allocation, go through the chain one joint at a time.
+    for i in 0..n {
+        let q = qpos[robot.map.joints[i].qpos_adr];
+        robot.servo.write(i, q);
+    }
+    for _ in 0..=robot.servo.latency_ticks() {
+        robot.servo.begin_tick();
+    }
+    world.set_torque_of(r, true);
+}
+
+fn cycle(world: &World) -> Duration {
+    Duration::from_secs_f64(world.control_dt)
+}
+
+/// Dynamixel model number reported by [`ServoBus::scan`] for every simulated servo (XM430-W350).
+pub const SIM_SERVO_MODEL: u16 = 1020;
+
+fn scan(world: &World, r: usize) -> Vec<DeviceInfo> {
+    (0..world.robots[r].map.joints.len())
+        .map(|i| DeviceInfo { id: (i + 1).min(252) as u8, model: SIM_SERVO_MODEL, firmware: 0 })
+        .collect()
+}
+
+impl ServoBus for RobotBus<'_> {
+    fn joint_names(&self) -> &[String] {
+        &self.world.robots[self.index].map.joint_names
+    }
+    fn set_torque(&mut self, enabled: bool) -> std::result::Result<(), BusError> {
+        self.world.set_torque_of(self.index, enabled);
+        Ok(())
+    }
+    fn write_targets(&mut self, targets: &[JointCommand]) -> std::result::Result<(), BusError> {
+        write_targets(self.world, self.index, targets)
+    }
+    fn read_states(&mut self, out: &mut [JointState]) -> std::result::Result<(), BusError> {
+        read_states(self.world, self.index, out)
+    }
+    fn safe_state(&mut self) -> std::result::Result<(), BusError> {
+        safe_state(self.world, self.index);
+        Ok(())
+    }
+    fn cycle_time(&self) -> Duration {
+        cycle(self.world)
+    }
+    /// One simulated XM430-W350 per joint, IDs 1..=n in bus order.
+    fn scan(&mut self) -> std::result::Result<Vec<DeviceInfo>, BusError> {
+        Ok(scan(self.world, self.index))
+    }
+}
+
+/// A single-robot simulation: a [`World`] with one robot, usable directly as a [`ServoBus`].
+#[derive(Debug)]
+pub struct Harness {
+    world: World,
+}
+
+impl Harness {
+    /// A harness for the one robot of `cfg` (errors if the scene has more than one robot).
+    pub fn new(cfg: &SceneConfig) -> Result<Self> {
+        if cfg.robots.len() != 1 {
+            return Err(SimError::Rates(format!(
+                "Harness drives exactly one robot; the scene has {} (use World for more)",
+                cfg.robots.len()
+            )));
+        }
+        Ok(Self { world: World::new(cfg)? })
+    }
+
+    /// The robot at the origin with default periods (2 ms physics, 8 ms control).
+    pub fn from_robot(robot: crate::config::RobotConfig) -> Result<Self> {
+        Self::new(&SceneConfig::single(robot))
+    }
+
+    /// Advances one control tick (see [`World::tick`]).
+    pub fn tick(&mut self) {
+        self.world.tick();
+    }
+
+    /// The world (read-only).
+    pub fn world(&self) -> &World {
+        &self.world
+    }
+
+    /// The world (mutable), e.g. to reset.
+    pub fn world_mut(&mut self) -> &mut World {
+        &mut self.world
+    }
+
+    /// IMU at the end of the last tick.
+    pub fn imu(&self) -> ImuReading {
+        sensors::read_imu(&self.world.data, &self.world.robots[0].map)
+    }
+
+    /// Foot contacts during the last physics step.
+    pub fn foot_contacts(&self) -> FootContacts {
+        self.world.feet[0]
+    }
+
+    /// Ground-truth base state (world frame).
+    pub fn base_state(&self) -> BaseState {
+        sensors::read_base(&self.world.data, &self.world.robots[0].map)
+    }
+
+    /// Standing pose, bus order, radians.
+    pub fn stand_pose(&self) -> &[f64] {
+        &self.world.robots[0].map.stand
+    }
+
+    /// Simulated time, seconds.
+    pub fn time(&self) -> f64 {
+        self.world.time()
+    }
+}
+
+impl ServoBus for Harness {
+    fn joint_names(&self) -> &[String] {
+        &self.world.robots[0].map.joint_names
+    }
+    fn set_torque(&mut self, enabled: bool) -> std::result::Result<(), BusError> {
+        self.world.set_torque_of(0, enabled);
+        Ok(())
+    }
+    fn write_targets(&mut self, targets: &[JointCommand]) -> std::result::Result<(), BusError> {
+        write_targets(&mut self.world, 0, targets)
+    }
+    fn read_states(&mut self, out: &mut [JointState]) -> std::result::Result<(), BusError> {
+        read_states(&self.world, 0, out)
+    }
+    fn safe_state(&mut self) -> std::result::Result<(), BusError> {
+        safe_state(&mut self.world, 0);
+        Ok(())
+    }
+    fn cycle_time(&self) -> Duration {
+        cycle(&self.world)
+    }
+    /// One simulated XM430-W350 per joint, IDs 1..=n in bus order.
+    fn scan(&mut self) -> std::result::Result<Vec<DeviceInfo>, BusError> {
+        Ok(scan(&self.world, 0))
+    }
+}

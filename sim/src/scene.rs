@@ -1,0 +1,97 @@
+//! Scene building: one MJCF document with a floor and N prefixed robot copies.
+//!
+//! Each robot's MJCF file is referenced as an `<asset><model>` and its root body is attached with
+//! `<attach prefix="r{i}/">` inside a `<frame>` at the robot's placement, so every name of robot
+//! `i` (bodies, joints, actuators, sensors, sites) gets the prefix `r{i}/`. The robot file may be a
+//! scene of its own (e.g. Menagerie's `scene_lite.xml`): only the root body's subtree and the
+//! elements referring to it are taken. World frame: Z up, floor plane at z = 0.
+
+use std::fmt::Write as _;
+
+use crate::config::{ImuSource, SceneConfig};
+
+/// Name prefix of robot `index` in the generated scene (`"r0/"`, `"r1/"`, ...).
+pub fn robot_prefix(index: usize) -> String {
+    format!("r{index}/")
+}
+
+/// Names of the IMU sensors the harness adds for robots with [`ImuSource::Site`]
+/// (without prefix): framequat, gyro, accelerometer.
+pub const GENERATED_IMU_SENSORS: [&str; 3] =
+    ["synergait_imu_quat", "synergait_imu_gyro", "synergait_imu_accel"];
+
+fn escape(s: &str) -> String {
+    s.replace('&', "&amp;").replace('"', "&quot;").replace('<', "&lt;").replace('>', "&gt;")
+}
+
+/// Generates the scene MJCF text for `cfg` (absolute file paths inside, so it can be compiled
+/// from a string). Does not validate names: MuJoCo's compiler and [`crate::model`] do.
+pub fn scene_mjcf(cfg: &SceneConfig) -> String {
+    let mut x = String::with_capacity(4096);
+    let _ = writeln!(x, "<mujoco model=\"synergait_scene\">");
+    let _ = writeln!(x, "  <compiler angle=\"radian\"/>");
+    let _ = writeln!(
+        x,
+        "  <option timestep=\"{:e}\" integrator=\"{}\"/>",
+        cfg.physics_dt,
+        cfg.integrator.mjcf_name()
+    );
+    let _ = writeln!(x, "  <statistic center=\"0 0 0.2\" extent=\"1\"/>");
+    // One model asset per distinct MJCF file.
+    let mut files: Vec<&std::path::Path> = Vec::new();
+    for p in &cfg.robots {
+        if !files.contains(&p.robot.mjcf.as_path()) {
+            files.push(&p.robot.mjcf);
+        }
+    }
+    let _ = writeln!(x, "  <asset>");
+    for (k, f) in files.iter().enumerate() {
+        let _ = writeln!(
+            x,
+            "    <model name=\"synergait_robot_model_{k}\" file=\"{}\"/>",
+            escape(&f.to_string_lossy())
+        );
+    }
+    let _ = writeln!(x, "  </asset>");
+    let _ = writeln!(x, "  <worldbody>");
+    let _ = writeln!(x, "    <light name=\"sun\" pos=\"0 0 3\" dir=\"0 0 -1\" directional=\"true\"/>");
+    let _ = writeln!(
+        x,
+        "    <geom name=\"floor\" type=\"plane\" size=\"0 0 0.05\" contype=\"1\" conaffinity=\"1\" rgba=\"0.3 0.35 0.4 1\"/>"
+    );
+    for (i, p) in cfg.robots.iter().enumerate() {
+        let k = files.iter().position(|f| *f == p.robot.mjcf.as_path()).unwrap_or(0);
+        let prefix = robot_prefix(i);
+        let _ = writeln!(
+            x,
+            "    <frame name=\"{prefix}placement\" pos=\"{:e} {:e} 0\" euler=\"0 0 {:e}\">",
+            p.x, p.y, p.yaw
+        );
+        let _ = writeln!(
+            x,
+            "      <attach model=\"synergait_robot_model_{k}\" body=\"{}\" prefix=\"{prefix}\"/>",
+            escape(&p.robot.root_body)
+        );
+        let _ = writeln!(x, "    </frame>");
+    }
+    let _ = writeln!(x, "  </worldbody>");
+    let mut sensors = String::new();
+    for (i, p) in cfg.robots.iter().enumerate() {
+        if let ImuSource::Site(site) = &p.robot.imu {
+            let prefix = robot_prefix(i);
+            let site = escape(site);
+            let [q, g, a] = GENERATED_IMU_SENSORS;
+            let _ = writeln!(
+                sensors,
+                "    <framequat name=\"{prefix}{q}\" objtype=\"site\" objname=\"{prefix}{site}\"/>"
+            );
+            let _ = writeln!(sensors, "    <gyro name=\"{prefix}{g}\" site=\"{prefix}{site}\"/>");
+            let _ = writeln!(sensors, "    <accelerometer name=\"{prefix}{a}\" site=\"{prefix}{site}\"/>");
+        }
+    }
+    if !sensors.is_empty() {
+        let _ = writeln!(x, "  <sensor>\n{sensors}  </sensor>");
+    }
+    let _ = writeln!(x, "</mujoco>");
+    x
+}

@@ -1,0 +1,61 @@
+//! Standing still for 10 s simulated, all targets at the standing pose: the torso stays upright
+//! and the base height stays in a band — for the project's model and the Menagerie OP3.
+
+mod common;
+
+use firmware_bridge::{JointCommand, JointState, ServoBus};
+use synergait_sim::{Harness, RobotConfig};
+
+/// Max torso tilt allowed while standing, radians (10°).
+const MAX_TILT: f64 = 10.0 * std::f64::consts::PI / 180.0;
+
+fn stand_for_10s(robot: RobotConfig) {
+    let name = robot.name.clone();
+    let mut h = Harness::from_robot(robot).expect("harness builds");
+    let pose: Vec<JointCommand> = h.stand_pose().iter().map(|&p| JointCommand { position: p }).collect();
+    let mut states = vec![JointState::default(); pose.len()];
+    let h0 = h.base_state().height();
+    let (mut zmin, mut zmax, mut tmax) = (f64::INFINITY, f64::NEG_INFINITY, 0.0f64);
+    let ticks = (10.0 / h.world().control_dt()).round() as u64;
+    for _ in 0..ticks {
+        h.read_states(&mut states).unwrap();
+        h.write_targets(&pose).unwrap();
+        h.tick();
+        let b = h.base_state();
+        zmin = zmin.min(b.height());
+        zmax = zmax.max(b.height());
+        tmax = tmax.max(b.tilt());
+    }
+    let b = h.base_state();
+    eprintln!(
+        "{name}: start z {h0:.4} m, z in [{zmin:.4}, {zmax:.4}] m, max tilt {:.2}°, end xy ({:.4}, {:.4})",
+        tmax.to_degrees(),
+        b.position[0],
+        b.position[1]
+    );
+    assert!((h.time() - 10.0).abs() < 1e-9, "simulated 10 s, got {}", h.time());
+    assert!(tmax < MAX_TILT, "{name}: torso tilted {:.2}° (> 10°)", tmax.to_degrees());
+    assert!(zmin > h0 - 0.03 && zmax < h0 + 0.01, "{name}: base height left the band: [{zmin}, {zmax}] vs start {h0}");
+    // Feet carry the weight: total vertical contact force ≈ m g.
+    let f = h.foot_contacts();
+    let fz = f.left.force[2] + f.right.force[2];
+    let mg = h.world().total_mass() * 9.81;
+    assert!(f.left.in_contact && f.right.in_contact, "{name}: both feet on the ground");
+    assert!((fz - mg).abs() < 0.1 * mg, "{name}: feet carry {fz:.2} N, weight {mg:.2} N");
+    // IMU: upright, at rest.
+    let imu = h.imu();
+    assert!(imu.tilt() < MAX_TILT);
+    assert!((imu.accel[2] - 9.81).abs() < 0.5, "{name}: accel z {:?}", imu.accel);
+    assert!(imu.gyro.iter().all(|w| w.abs() < 0.05), "{name}: gyro {:?}", imu.gyro);
+}
+
+#[test]
+fn own_op3_stands_10s() {
+    stand_for_10s(common::own_op3());
+}
+
+#[test]
+fn menagerie_op3_stands_10s() {
+    let Some(robot) = common::menagerie_op3("menagerie_op3_stands_10s") else { return };
+    stand_for_10s(robot);
+}
