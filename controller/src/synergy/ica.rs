@@ -177,8 +177,8 @@ fn fastica_from_svd(
         let g_prime_mean: Vec<f64> =
             g.row_iter().map(|r| r.iter().map(|v| 1.0 - v * v).sum::<f64>() / t).collect();
         let mut w_new = &g * z.transpose() / t;
-        for i in 0..n {
-            let wi = w.row(i) * g_prime_mean[i];
+        for (i, &gp) in g_prime_mean.iter().enumerate() {
+            let wi = w.row(i) * gp;
             let mut row = w_new.row_mut(i);
             row -= wi;
         }
