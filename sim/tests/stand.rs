@@ -59,3 +59,19 @@ fn menagerie_op3_stands_10s() {
     let Some(robot) = common::menagerie_op3("menagerie_op3_stands_10s") else { return };
     stand_for_10s(robot);
 }
+
+/// The two models really are different MJCF files (primitive geoms vs. Menagerie meshes), with
+/// the same OP3 masses.
+#[test]
+fn models_differ_but_weigh_the_same() {
+    let Some(men) = common::menagerie_op3("models_differ_but_weigh_the_same") else { return };
+    let a = Harness::from_robot(common::own_op3()).unwrap();
+    let b = Harness::from_robot(men).unwrap();
+    let (ma, mb) = (a.world().model().ffi(), b.world().model().ffi());
+    assert_eq!(ma.nmesh, 0, "project model uses primitive geoms only");
+    assert!(mb.nmesh > 0, "Menagerie model uses meshes");
+    assert_eq!((ma.nq, ma.nv, ma.nu), (27, 26, 20));
+    assert_eq!((mb.nq, mb.nv, mb.nu), (27, 26, 20));
+    assert!((a.world().total_mass() - 3.1475).abs() < 0.01, "{}", a.world().total_mass());
+    assert!((b.world().total_mass() - 3.1475).abs() < 0.01, "{}", b.world().total_mass());
+}

@@ -1,0 +1,108 @@
+//! Joint-name map and config errors name the missing item and the config file.
+
+mod common;
+
+use std::path::PathBuf;
+
+use synergait_sim::{Harness, RobotConfig, SceneConfig, SimError, World};
+
+/// Writes a variant of config/sim/op3.toml (MJCF path made absolute) into a temp dir.
+fn variant(file: &str, edit: impl Fn(String) -> String) -> (tempfile::TempDir, PathBuf) {
+    let repo = common::repo();
+    let text = std::fs::read_to_string(repo.join("config/sim/op3.toml")).unwrap();
+    let mjcf = std::fs::canonicalize(repo.join("config/models/op3.xml")).unwrap();
+    let text = text.replace("mjcf = \"../models/op3.xml\"", &format!("mjcf = {:?}", mjcf.display().to_string()));
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join(file);
+    std::fs::write(&path, edit(text)).unwrap();
+    (dir, path)
+}
+
+#[test]
+fn missing_joint_names_joint_and_file() {
+    let (_d, path) = variant("bad-joint.toml", |t| t.replace("mjcf = \"l_knee\"", "mjcf = \"l_knee_typo\""));
+    let robot = RobotConfig::load(&path).unwrap();
+    let err = Harness::from_robot(robot).unwrap_err();
+    let msg = err.to_string();
+    assert!(matches!(err, SimError::MissingJoint { .. }), "{err:?}");
+    assert!(msg.contains("l_knee_typo"), "{msg}");
+    assert!(msg.contains("bad-joint.toml"), "{msg}");
+    assert!(msg.contains("op3.xml"), "{msg}");
+}
+
+#[test]
+fn missing_actuator_names_actuator_and_file() {
+    let (_d, path) = variant("bad-act.toml", |t| t.replace("actuator = \"r_el_act\"", "actuator = \"r_elbow_act\""));
+    let err = Harness::from_robot(RobotConfig::load(&path).unwrap()).unwrap_err();
+    let msg = err.to_string();
+    assert!(matches!(err, SimError::MissingActuator { .. }), "{err:?}");
+    assert!(msg.contains("r_elbow_act") && msg.contains("bad-act.toml") && msg.contains("r_el"), "{msg}");
+}
+
+#[test]
+fn actuator_of_other_joint_is_rejected() {
+    let (_d, path) = variant("swap.toml", |t| t.replace("actuator = \"r_el_act\"", "actuator = \"l_el_act\""));
+    let err = Harness::from_robot(RobotConfig::load(&path).unwrap()).unwrap_err();
+    assert!(matches!(err, SimError::BadActuator { .. }), "{err:?}");
+    assert!(err.to_string().contains("swap.toml"), "{err}");
+}
+
+#[test]
+fn missing_sensor_and_foot_body_are_named() {
+    let (_d, path) = variant("bad-imu.toml", |t| t.replace("gyro_sensor = \"imu_gyro\"", "gyro_sensor = \"gyro0\""));
+    let err = Harness::from_robot(RobotConfig::load(&path).unwrap()).unwrap_err();
+    let msg = err.to_string();
+    assert!(msg.contains("gyro0") && msg.contains("imu.gyro_sensor") && msg.contains("bad-imu.toml"), "{msg}");
+
+    let (_d, path) = variant("bad-foot.toml", |t| t.replace("left = [\"l_ank_roll_link\"]", "left = [\"l_foot\"]"));
+    let msg = Harness::from_robot(RobotConfig::load(&path).unwrap()).unwrap_err().to_string();
+    assert!(msg.contains("l_foot") && msg.contains("feet.left") && msg.contains("bad-foot.toml"), "{msg}");
+}
+
+#[test]
+fn bad_fields_are_named() {
+    let (_d, path) = variant("bad-sign.toml", |t| t.replacen("stand = 0.0", "stand = 0.0\nsign = 2.0", 1));
+    let msg = RobotConfig::load(&path).unwrap_err().to_string();
+    assert!(msg.contains("joint[0].sign") && msg.contains("bad-sign.toml"), "{msg}");
+
+    let (_d, path) = variant("unknown-key.toml", |t| t.replace("[servo]", "[servo]\nkpp = 3.0"));
+    let msg = RobotConfig::load(&path).unwrap_err().to_string();
+    assert!(msg.contains("kpp") && msg.contains("unknown-key.toml"), "{msg}");
+
+    let (_d, path) = variant("no-mjcf.toml", |t| {
+        let start = t.find("mjcf = \"/").unwrap();
+        let end = start + t[start..].find('\n').unwrap();
+        format!("{}mjcf = \"nowhere.xml\"{}", &t[..start], &t[end..])
+    });
+    let msg = RobotConfig::load(&path).unwrap_err().to_string();
+    assert!(msg.contains("nowhere.xml") && msg.contains("`mjcf`"), "{msg}");
+
+    let msg = RobotConfig::load("/nonexistent/robot.toml").unwrap_err().to_string();
+    assert!(msg.contains("/nonexistent/robot.toml"), "{msg}");
+}
+
+#[test]
+fn bad_rates_are_rejected() {
+    let mut cfg = SceneConfig::single(common::own_op3());
+    cfg.control_dt = 0.007;
+    let err = World::new(&cfg).unwrap_err();
+    assert!(matches!(err, SimError::Rates(_)), "{err:?}");
+    cfg.control_dt = 0.008;
+    cfg.physics_dt = 0.0;
+    assert!(World::new(&cfg).is_err());
+}
+
+#[test]
+fn bus_rejects_bad_input_without_panicking() {
+    use firmware_bridge::{JointCommand, JointState, ServoBus};
+    let mut h = Harness::from_robot(common::own_op3()).unwrap();
+    assert!(h.write_targets(&[JointCommand { position: 0.0 }]).is_err());
+    let mut cmd = vec![JointCommand::default(); 20];
+    cmd[3].position = f64::NAN;
+    let msg = h.write_targets(&cmd).unwrap_err().to_string();
+    assert!(msg.contains("l_sho_roll"), "{msg}");
+    let mut short = vec![JointState::default(); 3];
+    assert!(h.read_states(&mut short).is_err());
+    let mut world = World::new(&SceneConfig::single(common::own_op3())).unwrap();
+    assert!(matches!(world.bus(1), Err(SimError::NoSuchRobot { index: 1, count: 1 })));
+}

@@ -1,0 +1,71 @@
+//! Scenes with several robots: 16 copies from config/sim/scene-16.toml stand, are independent,
+//! and each is its own ServoBus. Also: torque off, safe state, scan.
+
+mod common;
+
+use firmware_bridge::{JointCommand, JointState, ServoBus};
+use synergait_sim::{Harness, SceneConfig, World};
+
+#[test]
+fn sixteen_robots_stand_and_are_independent() {
+    let cfg = SceneConfig::load(common::repo().join("config/sim/scene-16.toml")).unwrap();
+    let mut world = World::new(&cfg).unwrap();
+    assert_eq!(world.robot_count(), 16);
+    assert!((world.total_mass() - 16.0 * 3.14747).abs() < 0.01, "mass {}", world.total_mass());
+    let stand = world.stand_pose(0).unwrap().to_vec();
+    let k = world.joint_names(0).unwrap().iter().position(|n| n == "r_sho_pitch").unwrap();
+    let mut moved = stand.clone();
+    moved[k] += 0.8;
+    for _ in 0..125 {
+        for r in 0..16 {
+            let target = if r == 5 { &moved } else { &stand };
+            let cmd: Vec<JointCommand> = target.iter().map(|&p| JointCommand { position: p }).collect();
+            world.bus(r).unwrap().write_targets(&cmd).unwrap();
+        }
+        world.tick();
+    }
+    let mut s = vec![JointState::default(); stand.len()];
+    for r in 0..16 {
+        world.bus(r).unwrap().read_states(&mut s).unwrap();
+        let expect = if r == 5 { stand[k] + 0.8 } else { stand[k] };
+        assert!((s[k].position - expect).abs() < 0.05, "robot {r}: {} vs {expect}", s[k].position);
+        let b = world.base_state(r).unwrap();
+        assert!(b.tilt() < 10f64.to_radians(), "robot {r} tilted");
+        assert!(b.height() > 0.25, "robot {r} height {}", b.height());
+    }
+    // Robots stand on their grid places (4 x 4, 1 m apart).
+    let b = world.base_state(15).unwrap();
+    assert!((b.position[0] - 3.0).abs() < 0.05 && (b.position[1] - 3.0).abs() < 0.05, "{:?}", b.position);
+}
+
+#[test]
+fn torque_off_collapses_and_safe_state_holds() {
+    let mut h = Harness::from_robot(common::own_op3()).unwrap();
+    let z0 = h.base_state().height();
+    h.set_torque(false).unwrap();
+    for _ in 0..250 {
+        h.tick();
+    }
+    let z_off = h.base_state().height();
+    assert!(z_off < z0 - 0.05, "without torque the robot sinks: {z0} -> {z_off}");
+
+    let mut h = Harness::from_robot(common::own_op3()).unwrap();
+    let n = h.joint_names().len();
+    let mut s = vec![JointState::default(); n];
+    for _ in 0..50 {
+        h.tick();
+    }
+    h.read_states(&mut s).unwrap();
+    let held: Vec<f64> = s.iter().map(|x| x.position).collect();
+    h.safe_state().unwrap();
+    for _ in 0..125 {
+        h.tick();
+    }
+    h.read_states(&mut s).unwrap();
+    for (i, x) in s.iter().enumerate() {
+        assert!((x.position - held[i]).abs() < 0.05, "joint {i} drifted in safe state");
+        assert!(x.temperature_c.is_nan() && !x.effort_is_current && x.hardware_error == 0);
+    }
+    assert_eq!(h.scan().unwrap().len(), n);
+    assert_eq!(h.cycle_time(), std::time::Duration::from_millis(8));
+}
