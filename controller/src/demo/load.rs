@@ -100,7 +100,8 @@ pub struct SourceInfo {
     pub filled_identity: Vec<String>,
     /// Whether a T-pose frame 0 was dropped.
     pub tpose_dropped: bool,
-    /// Frame rate of the file, Hz (from `Frame Time:` or the CSV time column's mean step).
+    /// Frame rate of the file, Hz (BVH: 1 / `Frame Time:`, snapped to a whole number of Hz
+    /// when within 1e-4 relative, since exporters print e.g. 0.0333333; CSV: mean step).
     pub source_rate_hz: f64,
     /// Frames (rows) in the file.
     pub source_frames: usize,
@@ -312,11 +313,15 @@ pub fn from_bvh(bvh: &Bvh, file: &Path, opts: &LoadOptions) -> Result<Demonstrat
             root[(a, c)] = p[a];
         }
     }
-    let src_rate = 1.0 / bvh.frame_time_s;
-    let (data, root) = if ((src_rate - opts.rate_hz) / opts.rate_hz).abs() < 1e-3 {
+    // `Frame Time: 0.0333333` means 30 Hz: snap rates within 1e-4 of a whole number of Hz.
+    let src_rate = {
+        let r = 1.0 / bvh.frame_time_s;
+        if r >= 1.0 && ((r - r.round()) / r).abs() < 1e-4 { r.round() } else { r }
+    };
+    let (data, root) = if src_rate == opts.rate_hz {
         (data, root)
     } else {
-        let times: Vec<f64> = (0..frames.len()).map(|k| k as f64 * bvh.frame_time_s).collect();
+        let times: Vec<f64> = (0..frames.len()).map(|k| k as f64 / src_rate).collect();
         (resample(&data, &times, opts.rate_hz), resample(&root, &times, opts.rate_hz))
     };
     let names = set.channel_names();
