@@ -34,6 +34,39 @@ pub enum BusError {
     /// A joint name that the bus does not know.
     #[error("unknown joint '{0}'")]
     UnknownJoint(String),
+    /// A fault put the bus in its safe state; targets are no longer passed through.
+    #[error("bus in safe state ({mode:?}) after: {event}")]
+    Fault {
+        /// What happened.
+        event: crate::fault::FaultEvent,
+        /// The safe state entered.
+        mode: crate::fault::BusMode,
+    },
+    /// The whole bus is gone (port closed or unplugged, no servo answers).
+    #[error("bus lost: {0}; the robot was put in its safe state where still possible")]
+    BusLost(String),
+    /// The bus cannot carry the configured control rate.
+    #[error("bus budget: {0}")]
+    Budget(String),
+    /// A slice passed in has the wrong length.
+    #[error("expected {expected} joints, got {got}")]
+    Length {
+        /// Joints on the bus.
+        expected: usize,
+        /// Length passed in.
+        got: usize,
+    },
+}
+
+/// One device found by [`ServoBus::scan`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+pub struct DeviceInfo {
+    /// Bus ID.
+    pub id: u8,
+    /// Model number (1020 = XM430-W350).
+    pub model: u16,
+    /// Firmware version.
+    pub firmware: u8,
 }
 
 /// One joint's commanded target, in the joint frame.
@@ -65,6 +98,12 @@ pub struct JointState {
 /// A servo bus as the control loop sees it. Joints are addressed by index into
 /// [`ServoBus::joint_names`], fixed for the lifetime of the bus, so the hot path never looks up
 /// names or allocates.
+///
+/// Per cycle the loop calls [`ServoBus::write_targets`] then [`ServoBus::read_states`]. On a fault
+/// the backend enters its configured safe state within that same call and returns
+/// [`BusError::Fault`] (or [`BusError::BusLost`]); `out` then still holds the last good states
+/// (their `age_s` keeps growing). A MuJoCo harness implements the same trait with the simulator
+/// as the "bus".
 pub trait ServoBus {
     /// Joint names in the bus's index order.
     fn joint_names(&self) -> &[String];
@@ -78,4 +117,10 @@ pub trait ServoBus {
     fn safe_state(&mut self) -> Result<(), BusError>;
     /// Nominal duration of one bus cycle (write + read), for budgeting the control rate.
     fn cycle_time(&self) -> Duration;
+    /// Find the devices on the bus (not for the control loop's hot path: it allocates).
+    fn scan(&mut self) -> Result<Vec<DeviceInfo>, BusError>;
+    /// Counters, mode and the latest fault. Backends without faults report the default.
+    fn health(&self) -> crate::fault::BusHealth {
+        crate::fault::BusHealth::default()
+    }
 }

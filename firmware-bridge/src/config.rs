@@ -1,0 +1,410 @@
+//! The robot's servo map and bus settings, read from TOML (see `config/robots/op3-dynamixel.toml`).
+//!
+//! Units: radians for every angle and limit, seconds for every time, bits/s for the baud rate.
+
+use std::path::{Path, PathBuf};
+
+use serde::Deserialize;
+
+/// Errors reading or checking a robot config; each names the file and the field.
+#[derive(Debug, thiserror::Error)]
+pub enum ConfigError {
+    /// The file could not be read.
+    #[error("cannot read robot config {path}: {source}")]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// The OS error.
+        source: std::io::Error,
+    },
+    /// The file is not valid TOML for this schema.
+    #[error("robot config {path}: {message}")]
+    Parse {
+        /// The file.
+        path: PathBuf,
+        /// The parser's message (names the field).
+        message: String,
+    },
+    /// A field has a value the bridge cannot use.
+    #[error("robot config {path}: field `{field}`: {message}")]
+    Invalid {
+        /// The file.
+        path: PathBuf,
+        /// Dotted field path, e.g. `joint[3].id`.
+        field: String,
+        /// What is wrong.
+        message: String,
+    },
+}
+
+/// Servo models the bridge knows.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+pub enum ServoModel {
+    /// ROBOTIS XM430-W350 (Protocol 2.0, model number 1020).
+    #[serde(rename = "XM430-W350")]
+    Xm430W350,
+}
+
+impl ServoModel {
+    /// Protocol 2.0 model number.
+    pub fn model_number(self) -> u16 {
+        match self {
+            ServoModel::Xm430W350 => crate::dynamixel::control_table::XM430_W350_MODEL,
+        }
+    }
+}
+
+/// One joint: name ↔ servo, with the mapping from servo angle to joint angle.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct JointConfig {
+    /// Joint name (OP3 convention, e.g. `r_hip_yaw`).
+    pub name: String,
+    /// Servo ID on the bus (1..=252).
+    pub id: u8,
+    /// +1 or -1: joint angle = direction × (servo angle − zero_offset).
+    #[serde(default = "one")]
+    pub direction: f64,
+    /// Servo angle (rad, 0 = centre tick 2048) at which the joint angle is zero.
+    #[serde(default)]
+    pub zero_offset: f64,
+    /// Lower joint limit, rad.
+    pub min: f64,
+    /// Upper joint limit, rad.
+    pub max: f64,
+    /// Servo model.
+    pub model: ServoModel,
+}
+
+fn one() -> f64 {
+    1.0
+}
+
+/// What to do when a servo raises its alert bit (hardware error).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum HardwareErrorPolicy {
+    /// Torque off every servo (the robot goes limp).
+    TorqueOff,
+    /// Hold every other servo at its present position (the faulted one is off by itself).
+    Hold,
+    /// Reboot the faulted servo, re-apply its configuration, torque it on at its present pose, resume.
+    RebootAndResume,
+}
+
+/// The defined state the robot is put in on a bus fault or at exit.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum SafeState {
+    /// Torque off every servo.
+    TorqueOff,
+    /// Keep torque on and command the last measured position.
+    Hold,
+}
+
+/// Whether an infeasible control rate is refused or only warned about.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum BudgetPolicy {
+    /// Refuse to start.
+    Refuse,
+    /// Print a warning and start.
+    Warn,
+}
+
+/// Bus and start-up settings.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BusConfig {
+    /// Serial device, e.g. `/dev/ttyUSB0` (U2D2) or `/dev/ttyACM0` (OpenCR).
+    #[serde(default = "default_port")]
+    pub port: String,
+    /// Baud rate, bits/s.
+    #[serde(default = "default_baud")]
+    pub baud: u32,
+    /// Control period, seconds (OP3: 0.008).
+    #[serde(default = "default_period")]
+    pub control_period_s: f64,
+    /// Return Delay Time written to every servo, seconds (unit 2 µs on the wire; 0 = reply at once).
+    #[serde(default)]
+    pub return_delay_s: f64,
+    /// Operating mode written to every servo (3 = position, 4 = extended position).
+    #[serde(default = "default_mode")]
+    pub operating_mode: u8,
+    /// Profile velocity, raw units of 0.229 rev/min (0 = unlimited by profile).
+    #[serde(default)]
+    pub profile_velocity: u32,
+    /// Profile acceleration, raw units of 214.577 rev/min² (0 = unlimited).
+    #[serde(default)]
+    pub profile_acceleration: u32,
+    /// Bus watchdog, seconds (multiple of 0.02 s, 0 = off): servos stop if the host goes silent.
+    #[serde(default)]
+    pub bus_watchdog_s: f64,
+    /// Duration of the start-up ramp from the present pose to the first target, seconds.
+    #[serde(default = "default_ramp")]
+    pub ramp_time_s: f64,
+    /// Also read Present Temperature every cycle (reads 21 instead of 10 bytes per servo).
+    #[serde(default = "yes")]
+    pub read_temperature: bool,
+    /// Use Fast Sync Read (one combined reply) instead of Sync Read.
+    #[serde(default = "yes")]
+    pub fast_sync_read: bool,
+    /// Extra time allowed for replies beyond their wire time, seconds (serial2 has 1 ms resolution).
+    #[serde(default = "default_margin")]
+    pub reply_margin_s: f64,
+    /// Refuse or warn when the bus cannot carry the control rate.
+    #[serde(default = "default_budget")]
+    pub budget: BudgetPolicy,
+    /// Largest share of the control period the bus may be busy (0..1].
+    #[serde(default = "default_util")]
+    pub max_utilisation: f64,
+}
+
+/// Fault handling.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FaultConfig {
+    /// Reaction to a servo's alert bit.
+    #[serde(default = "default_hw_policy")]
+    pub hardware_error: HardwareErrorPolicy,
+    /// A servo that misses this many consecutive cycles is faulted.
+    #[serde(default = "default_silent")]
+    pub silent_cycles: u32,
+    /// State to enter on a servo or bus fault.
+    #[serde(default = "default_safe")]
+    pub safe_state: SafeState,
+    /// State to leave the robot in on exit or Ctrl-C.
+    #[serde(default = "default_shutdown")]
+    pub shutdown: SafeState,
+}
+
+/// The whole robot config file.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RobotConfig {
+    /// Robot name.
+    pub name: String,
+    /// Bus settings.
+    pub bus: BusConfig,
+    /// Fault policy.
+    #[serde(default = "FaultConfig::default_value")]
+    pub faults: FaultConfig,
+    /// Joints, in the index order used by [`crate::ServoBus`].
+    pub joint: Vec<JointConfig>,
+    /// File this was read from (set by [`RobotConfig::load`]).
+    #[serde(skip)]
+    pub source: PathBuf,
+}
+
+fn default_port() -> String {
+    "/dev/ttyUSB0".into()
+}
+fn default_baud() -> u32 {
+    2_000_000
+}
+fn default_period() -> f64 {
+    0.008
+}
+fn default_mode() -> u8 {
+    3
+}
+fn default_ramp() -> f64 {
+    2.0
+}
+fn yes() -> bool {
+    true
+}
+fn default_margin() -> f64 {
+    0.003
+}
+fn default_budget() -> BudgetPolicy {
+    BudgetPolicy::Refuse
+}
+fn default_util() -> f64 {
+    0.8
+}
+fn default_hw_policy() -> HardwareErrorPolicy {
+    HardwareErrorPolicy::TorqueOff
+}
+fn default_silent() -> u32 {
+    3
+}
+fn default_safe() -> SafeState {
+    SafeState::Hold
+}
+fn default_shutdown() -> SafeState {
+    SafeState::TorqueOff
+}
+
+impl FaultConfig {
+    fn default_value() -> Self {
+        Self {
+            hardware_error: default_hw_policy(),
+            silent_cycles: default_silent(),
+            safe_state: default_safe(),
+            shutdown: default_shutdown(),
+        }
+    }
+}
+
+impl Default for FaultConfig {
+    fn default() -> Self {
+        Self::default_value()
+    }
+}
+
+impl RobotConfig {
+    /// Read and validate a robot config file.
+    pub fn load(path: impl AsRef<Path>) -> Result<Self, ConfigError> {
+        let path = path.as_ref();
+        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Io { path: path.into(), source })?;
+        Self::parse(&text, path)
+    }
+
+    /// Parse and validate TOML text; `path` is only used in error messages.
+    pub fn parse(text: &str, path: impl AsRef<Path>) -> Result<Self, ConfigError> {
+        let path = path.as_ref();
+        let mut cfg: RobotConfig =
+            toml::from_str(text).map_err(|e| ConfigError::Parse { path: path.into(), message: e.to_string() })?;
+        cfg.source = path.into();
+        cfg.validate()?;
+        Ok(cfg)
+    }
+
+    fn invalid(&self, field: impl Into<String>, message: impl Into<String>) -> ConfigError {
+        ConfigError::Invalid { path: self.source.clone(), field: field.into(), message: message.into() }
+    }
+
+    /// Check ranges and uniqueness.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        if self.joint.is_empty() {
+            return Err(self.invalid("joint", "at least one joint is required"));
+        }
+        if !(self.bus.control_period_s > 0.0 && self.bus.control_period_s.is_finite()) {
+            return Err(self.invalid("bus.control_period_s", "must be a positive number of seconds"));
+        }
+        if !(0.0..=0.000508).contains(&self.bus.return_delay_s) {
+            return Err(self.invalid("bus.return_delay_s", "must be within 0..=0.000508 s (254 × 2 µs)"));
+        }
+        if !(0.0..=2.54).contains(&self.bus.bus_watchdog_s) {
+            return Err(self.invalid("bus.bus_watchdog_s", "must be within 0..=2.54 s (127 × 20 ms)"));
+        }
+        if !(self.bus.ramp_time_s >= 0.0 && self.bus.ramp_time_s.is_finite()) {
+            return Err(self.invalid("bus.ramp_time_s", "must be ≥ 0 s"));
+        }
+        if !(self.bus.max_utilisation > 0.0 && self.bus.max_utilisation <= 1.0) {
+            return Err(self.invalid("bus.max_utilisation", "must be in (0, 1]"));
+        }
+        if !(self.bus.reply_margin_s >= 0.0 && self.bus.reply_margin_s < 1.0) {
+            return Err(self.invalid("bus.reply_margin_s", "must be in [0, 1) s"));
+        }
+        if ![9_600, 57_600, 115_200, 1_000_000, 2_000_000, 3_000_000, 4_000_000, 4_500_000].contains(&self.bus.baud)
+        {
+            return Err(self.invalid("bus.baud", "not a Dynamixel X baud rate (9600, 57600, 115200, 1M, 2M, 3M, 4M, 4.5M)"));
+        }
+        if ![1, 3, 4, 16].contains(&self.bus.operating_mode) {
+            return Err(self.invalid("bus.operating_mode", "this bridge drives position modes only (3 or 4)"));
+        }
+        if self.faults.silent_cycles == 0 {
+            return Err(self.invalid("faults.silent_cycles", "must be ≥ 1"));
+        }
+        for (i, j) in self.joint.iter().enumerate() {
+            if j.id == 0 || j.id > 252 {
+                return Err(self.invalid(format!("joint[{i}].id"), format!("{} is not a valid servo ID (1..=252)", j.id)));
+            }
+            if j.direction != 1.0 && j.direction != -1.0 {
+                return Err(self.invalid(format!("joint[{i}].direction"), "must be 1 or -1"));
+            }
+            if !(j.min.is_finite() && j.max.is_finite() && j.min < j.max) {
+                return Err(self.invalid(format!("joint[{i}].min"), "limits must be finite with min < max (radians)"));
+            }
+            if !j.zero_offset.is_finite() {
+                return Err(self.invalid(format!("joint[{i}].zero_offset"), "must be finite (radians)"));
+            }
+            for (k, o) in self.joint.iter().enumerate().take(i) {
+                if o.id == j.id {
+                    return Err(self.invalid(format!("joint[{i}].id"), format!("ID {} already used by joint[{k}] '{}'", j.id, o.name)));
+                }
+                if o.name == j.name {
+                    return Err(self.invalid(format!("joint[{i}].name"), format!("'{}' already used by joint[{k}]", j.name)));
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// Servo IDs in joint-index order.
+    pub fn ids(&self) -> Vec<u8> {
+        self.joint.iter().map(|j| j.id).collect()
+    }
+}
+
+impl JointConfig {
+    /// Joint angle (rad) from a servo angle (rad, 0 at the centre tick).
+    pub fn joint_from_servo(&self, servo_rad: f64) -> f64 {
+        self.direction * (servo_rad - self.zero_offset)
+    }
+
+    /// Servo angle (rad) for a joint angle (rad); the joint angle is clamped to [min, max] first.
+    pub fn servo_from_joint(&self, joint_rad: f64) -> f64 {
+        let q = if joint_rad.is_nan() { 0.0f64.clamp(self.min, self.max) } else { joint_rad.clamp(self.min, self.max) };
+        self.direction * q + self.zero_offset
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const MINI: &str = r#"
+name = "mini"
+[bus]
+port = "/dev/null"
+[[joint]]
+name = "a"
+id = 1
+min = -1.0
+max = 1.0
+model = "XM430-W350"
+"#;
+
+    #[test]
+    fn defaults_fill_in() {
+        let c = RobotConfig::parse(MINI, "mini.toml").unwrap();
+        assert_eq!(c.bus.baud, 2_000_000);
+        assert_eq!(c.faults.silent_cycles, 3);
+        assert_eq!(c.joint[0].direction, 1.0);
+    }
+
+    #[test]
+    fn errors_name_file_and_field() {
+        let bad = MINI.replace("id = 1", "id = 0");
+        let e = RobotConfig::parse(&bad, "mini.toml").unwrap_err().to_string();
+        assert!(e.contains("mini.toml") && e.contains("joint[0].id"), "{e}");
+        let bad = MINI.replace("model = \"XM430-W350\"", "model = \"MX-28\"");
+        let e = RobotConfig::parse(&bad, "mini.toml").unwrap_err().to_string();
+        assert!(e.contains("mini.toml") && e.contains("model"), "{e}");
+    }
+
+    #[test]
+    fn joint_mapping_inverts_and_clamps() {
+        let mut c = RobotConfig::parse(MINI, "m").unwrap();
+        c.joint[0].direction = -1.0;
+        c.joint[0].zero_offset = 0.25;
+        let j = &c.joint[0];
+        let s = j.servo_from_joint(0.5);
+        assert!((j.joint_from_servo(s) - 0.5).abs() < 1e-12);
+        assert!((j.joint_from_servo(j.servo_from_joint(5.0)) - 1.0).abs() < 1e-12);
+        assert!((j.joint_from_servo(j.servo_from_joint(f64::NAN))).abs() < 1e-12);
+    }
+
+    #[test]
+    fn shipped_op3_config_is_valid() {
+        let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../config/robots/op3-dynamixel.toml");
+        let c = RobotConfig::load(path).unwrap();
+        assert_eq!(c.joint.len(), 20);
+        assert_eq!(c.ids(), (1..=20).collect::<Vec<u8>>());
+        assert_eq!(c.joint[6].name, "r_hip_yaw");
+        assert_eq!(c.bus.baud, 2_000_000);
+    }
+}

@@ -1,0 +1,635 @@
+//! [`DynamixelBus`]: the [`ServoBus`] over Dynamixel Protocol 2.0 servos on a serial port.
+//!
+//! Start-up ([`DynamixelBus::start`]): ping every configured ID and check its model number,
+//! torque off, write Return Delay Time, Operating Mode, Profile Velocity/Acceleration and Bus
+//! Watchdog, read the present pose, set Goal Position = present pose, torque on. The first
+//! targets are then approached by a ramp over `bus.ramp_time_s` (counted in control cycles, so
+//! it is deterministic), never a jump.
+//!
+//! Per cycle: [`ServoBus::write_targets`] sends one Sync Write of Goal Position;
+//! [`ServoBus::read_states`] sends one Fast Sync Read (or Sync Read) of Present Current,
+//! Velocity, Position (and Temperature) and evaluates faults; both use preallocated buffers.
+
+use std::time::{Duration, Instant};
+
+use crate::bus::{BusError, DeviceInfo, JointCommand, JointState, ServoBus};
+use crate::config::{BudgetPolicy, HardwareErrorPolicy, RobotConfig, SafeState};
+use crate::fault::{BusHealth, BusMode, FaultEvent};
+
+use super::budget::{self, BudgetInput, ReadKind};
+use super::control_table::{self as ct, addr};
+use super::fast_sync_read::{self as fsr, Link, ReadSlot, XferError};
+use super::protocol::{inst, status_error, BROADCAST_ID};
+
+/// First address of the per-cycle read block (Present Current).
+const READ_ADDR: u16 = addr::PRESENT_CURRENT;
+
+/// Warnings found while opening (budget, latency timer) for the caller to print.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct OpenReport {
+    /// Human-readable warnings.
+    pub warnings: Vec<String>,
+    /// Wire time per cycle, seconds.
+    pub wire_time_s: f64,
+}
+
+/// The Dynamixel backend.
+#[derive(Debug)]
+pub struct DynamixelBus {
+    cfg: RobotConfig,
+    bus: Link,
+    names: Vec<String>,
+    slots: Vec<ReadSlot>,
+    states: Vec<JointState>,
+    last_good: Vec<Option<Instant>>,
+    present_ticks: Vec<i32>,
+    missed: Vec<u32>,
+    goal_ticks: Vec<i32>,
+    ramp_from: Vec<f64>,
+    ramp_cycle: u32,
+    ramp_cycles: u32,
+    read_len: u16,
+    health: BusHealth,
+    cycle_time: Duration,
+    report: OpenReport,
+}
+
+fn tx(e: XferError) -> BusError {
+    match e {
+        XferError::Transport(e) => BusError::BusLost(format!("serial port failed: {e}")),
+        other => BusError::Transport(other.to_string()),
+    }
+}
+
+impl DynamixelBus {
+    /// Open the configured port, check the bus budget (refusing or warning per `bus.budget`) and
+    /// the USB latency timer. Nothing is written to the servos yet.
+    pub fn open(cfg: RobotConfig) -> Result<Self, BusError> {
+        let port = cfg.bus.port.clone();
+        Self::open_port(cfg, &port)
+    }
+
+    /// Like [`Self::open`] but on an explicit port path (e.g. an emulator's pty).
+    pub fn open_port(cfg: RobotConfig, port: &str) -> Result<Self, BusError> {
+        let n = cfg.joint.len();
+        let read_len: u16 = if cfg.bus.read_temperature { 21 } else { 10 };
+        let kind = if cfg.bus.fast_sync_read { ReadKind::FastSync } else { ReadKind::Sync };
+        let b = budget::cycle_budget(&BudgetInput {
+            baud: cfg.bus.baud,
+            servos: n,
+            return_delay_s: cfg.bus.return_delay_s,
+            read_bytes: usize::from(read_len),
+            read: kind,
+        });
+        let mut report = OpenReport { wire_time_s: b.wire_time_s, ..Default::default() };
+        let allowed = cfg.bus.control_period_s * cfg.bus.max_utilisation;
+        if b.wire_time_s > allowed {
+            let msg = format!(
+                "{}: {} servos at {} baud need {:.3} ms of wire time per cycle, more than {:.0} % of the {:.3} ms control period \
+                 (fields bus.baud, bus.control_period_s, bus.return_delay_s, bus.read_temperature, bus.max_utilisation)",
+                cfg.source.display(),
+                n,
+                cfg.bus.baud,
+                b.wire_time_s * 1e3,
+                cfg.bus.max_utilisation * 100.0,
+                cfg.bus.control_period_s * 1e3
+            );
+            match cfg.bus.budget {
+                BudgetPolicy::Refuse => return Err(BusError::Budget(msg)),
+                BudgetPolicy::Warn => report.warnings.push(msg),
+            }
+        }
+        if let Some(ms) = budget::usb_latency_timer_ms(port) {
+            if ms >= 16 {
+                report.warnings.push(format!(
+                    "USB-serial latency timer of {port} is {ms} ms: every read waits up to {ms} ms. \
+                     Set it to 1: echo 1 | sudo tee /sys/bus/usb-serial/devices/$(basename $(readlink -f {port}))/latency_timer"
+                ));
+            }
+        }
+        let bus = Link::open(port, cfg.bus.baud)
+            .map_err(|e| BusError::BusLost(format!("cannot open {port} at {} baud: {e}", cfg.bus.baud)))?;
+        let names = cfg.joint.iter().map(|j| j.name.clone()).collect();
+        let slots = cfg.joint.iter().map(|j| ReadSlot::new(j.id)).collect();
+        let nan = JointState { temperature_c: f64::NAN, effort_is_current: true, ..Default::default() };
+        let health = BusHealth { fast_sync_read: cfg.bus.fast_sync_read, ..Default::default() };
+        let cycle_time = Duration::from_secs_f64(b.wire_time_s);
+        Ok(Self {
+            bus,
+            names,
+            slots,
+            states: vec![nan; n],
+            last_good: vec![None; n],
+            present_ticks: vec![ct::CENTER_TICK; n],
+            missed: vec![0; n],
+            goal_ticks: vec![ct::CENTER_TICK; n],
+            ramp_from: vec![0.0; n],
+            ramp_cycle: 0,
+            ramp_cycles: 0,
+            read_len,
+            health,
+            cycle_time,
+            report,
+            cfg,
+        })
+    }
+
+    /// Warnings and wire time found by [`Self::open`].
+    pub fn open_report(&self) -> &OpenReport {
+        &self.report
+    }
+
+    /// The config this bus was opened with.
+    pub fn config(&self) -> &RobotConfig {
+        &self.cfg
+    }
+
+    fn timeout(&self, params: usize) -> Duration {
+        budget::reply_time(params, self.cfg.bus.baud) + Duration::from_secs_f64(self.cfg.bus.reply_margin_s.max(0.001))
+    }
+
+    fn group_timeout(&self) -> Duration {
+        let n = self.slots.len();
+        let bytes = n * (usize::from(self.read_len) + 11);
+        budget::reply_time(bytes, self.cfg.bus.baud)
+            + Duration::from_secs_f64(self.cfg.bus.reply_margin_s.max(0.001) + n as f64 * self.cfg.bus.return_delay_s)
+    }
+
+    /// Write `data` at `address` of servo `id`, waiting for its acknowledgement.
+    pub fn write_register(&mut self, id: u8, address: u16, data: &[u8]) -> Result<(), BusError> {
+        let mut params = [0u8; 66];
+        let n = data.len().min(64);
+        params[..2].copy_from_slice(&address.to_le_bytes());
+        params[2..2 + n].copy_from_slice(&data[..n]);
+        if id == BROADCAST_ID {
+            return self
+                .bus
+                .send(id, inst::WRITE, 2 + n, |b| b.copy_from_slice(&params[..2 + n]))
+                .map_err(tx);
+        }
+        let t = self.timeout(0);
+        let mut out = [0u8; 8];
+        match fsr::transact(&mut self.bus, id, inst::WRITE, &params[..2 + n], t, &mut out) {
+            Ok((e, _)) if e & 0x7F == 0 => Ok(()),
+            Ok((e, _)) | Err(XferError::Motor(e)) => Err(BusError::Config(format!(
+                "servo {id} refused a write of {n} bytes at address {address}: status error 0x{e:02x}"
+            ))),
+            Err(XferError::Timeout) => Err(BusError::Timeout { id, detail: format!("write at address {address}") }),
+            Err(e) => Err(tx(e)),
+        }
+    }
+
+    /// Read `len` bytes at `address` of servo `id` into `out`; returns the bytes read.
+    pub fn read_register(&mut self, id: u8, address: u16, len: u16, out: &mut [u8]) -> Result<usize, BusError> {
+        let mut params = [0u8; 4];
+        params[..2].copy_from_slice(&address.to_le_bytes());
+        params[2..].copy_from_slice(&len.to_le_bytes());
+        let t = self.timeout(usize::from(len));
+        match fsr::transact(&mut self.bus, id, inst::READ, &params, t, out) {
+            Ok((e, n)) if e & 0x7F == 0 => Ok(n),
+            Ok((e, _)) | Err(XferError::Motor(e)) => Err(BusError::Config(format!(
+                "servo {id} refused a read of {len} bytes at address {address}: status error 0x{e:02x}"
+            ))),
+            Err(XferError::Timeout) => Err(BusError::Timeout { id, detail: format!("read at address {address}") }),
+            Err(e) => Err(tx(e)),
+        }
+    }
+
+    /// Ping one servo: (model, firmware), or None if it does not answer.
+    pub fn ping(&mut self, id: u8) -> Result<Option<DeviceInfo>, BusError> {
+        let t = self.timeout(3);
+        let mut out = [0u8; 8];
+        match fsr::transact(&mut self.bus, id, inst::PING, &[], t, &mut out) {
+            Ok((_, n)) if n >= 3 => Ok(Some(DeviceInfo { id, model: u16::from_le_bytes([out[0], out[1]]), firmware: out[2] })),
+            Ok(_) | Err(XferError::Corrupt) | Err(XferError::Motor(_)) => Ok(None),
+            Err(XferError::Timeout) => Ok(None),
+            Err(e) => Err(tx(e)),
+        }
+    }
+
+    fn joint_label(&self, i: usize) -> String {
+        format!("servo {} ('{}', {})", self.cfg.joint[i].id, self.cfg.joint[i].name, self.cfg.source.display())
+    }
+
+    /// Ping every configured servo and check its model number against the config.
+    pub fn check_servos(&mut self) -> Result<Vec<DeviceInfo>, BusError> {
+        let mut found = Vec::with_capacity(self.cfg.joint.len());
+        for i in 0..self.cfg.joint.len() {
+            let id = self.cfg.joint[i].id;
+            let want = self.cfg.joint[i].model.model_number();
+            match self.ping(id)? {
+                None => {
+                    return Err(BusError::Config(format!("{} does not answer a ping (field joint[{i}].id)", self.joint_label(i))))
+                }
+                Some(d) if d.model != want => {
+                    return Err(BusError::Config(format!(
+                        "{} reports model {} but the config says {:?} ({want}) (field joint[{i}].model)",
+                        self.joint_label(i),
+                        d.model,
+                        self.cfg.joint[i].model
+                    )))
+                }
+                Some(d) => found.push(d),
+            }
+        }
+        Ok(found)
+    }
+
+    /// Write the configured EEPROM/RAM settings to servo `i` (torque must be off).
+    fn configure_one(&mut self, i: usize) -> Result<(), BusError> {
+        let id = self.cfg.joint[i].id;
+        let b = self.cfg.bus.clone();
+        let rdt = (b.return_delay_s / ct::RETURN_DELAY_UNIT_S).round().clamp(0.0, 254.0) as u8;
+        self.write_register(id, addr::TORQUE_ENABLE, &[0])?;
+        self.write_register(id, addr::RETURN_DELAY_TIME, &[rdt])?;
+        self.write_register(id, addr::OPERATING_MODE, &[b.operating_mode])?;
+        self.write_register(id, addr::PROFILE_ACCELERATION, &b.profile_acceleration.to_le_bytes())?;
+        self.write_register(id, addr::PROFILE_VELOCITY, &b.profile_velocity.to_le_bytes())?;
+        // Writing 0 first clears a tripped watchdog (which reads back as 0xFF).
+        let wd = (b.bus_watchdog_s / ct::WATCHDOG_UNIT_S).round().clamp(0.0, 127.0) as u8;
+        self.write_register(id, addr::BUS_WATCHDOG, &[0])?;
+        if wd > 0 {
+            self.write_register(id, addr::BUS_WATCHDOG, &[wd])?;
+        }
+        Ok(())
+    }
+
+    /// Scan, check models, configure, read the present pose, hold it with torque on, and arm the
+    /// start-up ramp. Afterwards targets may be written.
+    pub fn start(&mut self) -> Result<Vec<DeviceInfo>, BusError> {
+        let found = self.check_servos()?;
+        for i in 0..self.cfg.joint.len() {
+            self.configure_one(i)?;
+        }
+        // Read the present pose; fall back from Fast Sync Read to Sync Read if it gets nothing.
+        let mut out = self.states.clone();
+        self.read_group()?;
+        if self.health.fast_sync_read && self.slots.iter().all(|s| !s.seen) {
+            self.health.fast_sync_read = false;
+            self.read_group()?;
+        }
+        self.absorb(&mut out);
+        if let Some(i) = self.slots.iter().position(|s| !s.seen) {
+            return Err(BusError::Timeout { id: self.slots[i].id, detail: "reading the present pose at start-up".into() });
+        }
+        // Goal = present, then torque on: nothing moves.
+        self.goal_ticks.copy_from_slice(&self.present_ticks);
+        self.send_goals()?;
+        self.set_torque_raw(true)?;
+        for i in 0..self.states.len() {
+            self.ramp_from[i] = self.states[i].position;
+        }
+        self.arm_ramp();
+        self.health.mode = BusMode::Ramping;
+        Ok(found)
+    }
+
+    fn arm_ramp(&mut self) {
+        self.ramp_cycle = 0;
+        self.ramp_cycles = (self.cfg.bus.ramp_time_s / self.cfg.bus.control_period_s).ceil().max(1.0) as u32;
+    }
+
+    /// Ramp progress in [0, 1] for the next cycle (smoothstep, zero velocity at both ends).
+    fn ramp_fraction(&self) -> f64 {
+        let s = (f64::from(self.ramp_cycle + 1) / f64::from(self.ramp_cycles)).min(1.0);
+        s * s * (3.0 - 2.0 * s)
+    }
+
+    fn set_torque_raw(&mut self, on: bool) -> Result<(), BusError> {
+        let n = self.slots.len();
+        let v = u8::from(on);
+        let slots = &self.slots;
+        self.bus
+            .send(BROADCAST_ID, inst::SYNC_WRITE, 4 + 2 * n, |b| {
+                b[0..2].copy_from_slice(&addr::TORQUE_ENABLE.to_le_bytes());
+                b[2..4].copy_from_slice(&1u16.to_le_bytes());
+                for (k, s) in slots.iter().enumerate() {
+                    b[4 + 2 * k] = s.id;
+                    b[5 + 2 * k] = v;
+                }
+            })
+            .map_err(tx)
+    }
+
+    fn send_goals(&mut self) -> Result<(), BusError> {
+        let n = self.slots.len();
+        let slots = &self.slots;
+        let goals = &self.goal_ticks;
+        self.bus
+            .send(BROADCAST_ID, inst::SYNC_WRITE, 4 + 5 * n, |b| {
+                b[0..2].copy_from_slice(&addr::GOAL_POSITION.to_le_bytes());
+                b[2..4].copy_from_slice(&4u16.to_le_bytes());
+                for (k, s) in slots.iter().enumerate() {
+                    let o = 4 + 5 * k;
+                    b[o] = s.id;
+                    b[o + 1..o + 5].copy_from_slice(&goals[k].to_le_bytes());
+                }
+            })
+            .map_err(tx)
+    }
+
+    fn read_group(&mut self) -> Result<fsr::GroupReadSummary, BusError> {
+        let t = self.group_timeout();
+        let r = if self.health.fast_sync_read {
+            fsr::fast_sync_read(&mut self.bus, READ_ADDR, self.read_len, &mut self.slots, t)
+        } else {
+            fsr::sync_read(&mut self.bus, READ_ADDR, self.read_len, &mut self.slots, t)
+        };
+        match r {
+            Ok(s) => {
+                self.health.crc_errors += u64::from(s.corrupt);
+                Ok(s)
+            }
+            Err(e) => Err(tx(e)),
+        }
+    }
+
+    /// Decode the slots into `self.states` (answered servos) and ages into `out`.
+    fn absorb(&mut self, out: &mut [JointState]) {
+        let now = Instant::now();
+        for (i, s) in self.slots.iter().enumerate() {
+            if s.seen {
+                let d = &s.data;
+                let cur = i16::from_le_bytes([d[0], d[1]]);
+                let vel = i32::from_le_bytes([d[2], d[3], d[4], d[5]]);
+                let pos = i32::from_le_bytes([d[6], d[7], d[8], d[9]]);
+                let j = &self.cfg.joint[i];
+                self.present_ticks[i] = pos;
+                let st = &mut self.states[i];
+                st.position = j.joint_from_servo(ct::ticks_to_rad(pos));
+                st.velocity = j.direction * f64::from(vel) * ct::RAD_S_PER_VELOCITY_UNIT;
+                st.effort = j.direction * f64::from(cur) * ct::AMPERE_PER_CURRENT_UNIT;
+                st.effort_is_current = true;
+                st.temperature_c = if self.read_len >= 21 { f64::from(d[20]) } else { f64::NAN };
+                if s.error & status_error::ALERT == 0 {
+                    st.hardware_error = 0;
+                }
+                self.last_good[i] = Some(now);
+                self.missed[i] = 0;
+            } else {
+                self.missed[i] = self.missed[i].saturating_add(1);
+                self.health.missed_replies += 1;
+            }
+        }
+        for (i, o) in out.iter_mut().enumerate().take(self.states.len()) {
+            *o = self.states[i];
+            o.age_s = self.last_good[i].map_or(f64::INFINITY, |t| now.duration_since(t).as_secs_f64());
+        }
+    }
+
+    /// Put the robot in `state` now (best effort on a failing bus).
+    fn enter(&mut self, state: SafeState) -> Result<BusMode, BusError> {
+        match state {
+            SafeState::Hold => {
+                self.goal_ticks.copy_from_slice(&self.present_ticks);
+                self.send_goals()?;
+                self.health.mode = BusMode::Holding;
+            }
+            SafeState::TorqueOff => {
+                self.set_torque_raw(false)?;
+                self.health.mode = BusMode::TorqueOff;
+            }
+        }
+        Ok(self.health.mode)
+    }
+
+    fn fault(&mut self, event: FaultEvent, state: SafeState) -> BusError {
+        self.health.last_fault = Some(event);
+        match self.enter(state) {
+            Ok(mode) => BusError::Fault { event, mode },
+            Err(e) => {
+                self.health.mode = BusMode::Failed;
+                BusError::BusLost(format!("{event}; entering the safe state failed too: {e}"))
+            }
+        }
+    }
+
+    fn bus_lost(&mut self, why: String) -> BusError {
+        self.health.last_fault = Some(FaultEvent::BusLost);
+        let state = self.cfg.faults.safe_state;
+        let extra = match self.enter(state) {
+            Ok(_) => "safe state sent".to_string(),
+            Err(_) => "the safe state could not be sent (servos with a bus watchdog stop by themselves)".to_string(),
+        };
+        self.health.mode = BusMode::Failed;
+        BusError::BusLost(format!("{why} ({} on {}); {extra}", self.cfg.source.display(), self.cfg.bus.port))
+    }
+
+    /// Handle a servo whose alert bit is set; returns the error to report (None if recovered).
+    fn handle_alert(&mut self, i: usize) -> Option<BusError> {
+        let id = self.cfg.joint[i].id;
+        self.health.alerts += 1;
+        let mut buf = [0u8; 4];
+        let flags = match self.read_register(id, addr::HARDWARE_ERROR_STATUS, 1, &mut buf) {
+            Ok(_) => buf[0],
+            Err(BusError::BusLost(w)) => return Some(self.bus_lost(w)),
+            Err(_) => 0xFF,
+        };
+        self.states[i].hardware_error = flags;
+        let event = FaultEvent::Hardware { joint: i, id, flags };
+        match self.cfg.faults.hardware_error {
+            HardwareErrorPolicy::TorqueOff => Some(self.fault(event, SafeState::TorqueOff)),
+            HardwareErrorPolicy::Hold => Some(self.fault(event, SafeState::Hold)),
+            HardwareErrorPolicy::RebootAndResume => {
+                self.health.last_fault = Some(event);
+                // Everyone else holds while the servo reboots.
+                self.goal_ticks.copy_from_slice(&self.present_ticks);
+                if let Err(e) = self.send_goals() {
+                    return Some(e);
+                }
+                match self.reboot_and_resume(i) {
+                    Ok(()) => None,
+                    Err(_) => Some(self.fault(event, self.cfg.faults.safe_state)),
+                }
+            }
+        }
+    }
+
+    fn reboot_and_resume(&mut self, i: usize) -> Result<(), BusError> {
+        let id = self.cfg.joint[i].id;
+        let t = self.timeout(0);
+        let mut out = [0u8; 4];
+        fsr::transact(&mut self.bus, id, inst::REBOOT, &[], t, &mut out).map_err(tx)?;
+        self.health.reboots += 1;
+        let deadline = Instant::now() + Duration::from_millis(1500);
+        while self.ping(id)?.is_none() {
+            if Instant::now() > deadline {
+                return Err(BusError::Timeout { id, detail: "coming back after a reboot".into() });
+            }
+        }
+        self.configure_one(i)?;
+        let mut b = [0u8; 4];
+        self.read_register(id, addr::PRESENT_POSITION, 4, &mut b)?;
+        self.present_ticks[i] = i32::from_le_bytes(b);
+        self.goal_ticks[i] = self.present_ticks[i];
+        self.write_register(id, addr::GOAL_POSITION, &b)?;
+        self.write_register(id, addr::TORQUE_ENABLE, &[1])?;
+        self.states[i].hardware_error = 0;
+        // Ramp every joint from where it is now back to the commanded targets.
+        for k in 0..self.states.len() {
+            let j = &self.cfg.joint[k];
+            self.ramp_from[k] = j.joint_from_servo(ct::ticks_to_rad(self.present_ticks[k]));
+        }
+        self.arm_ramp();
+        self.health.mode = BusMode::Ramping;
+        Ok(())
+    }
+
+    /// Run the configured shutdown (`faults.shutdown`: torque off or hold). Best effort.
+    pub fn shutdown(&mut self) -> Result<(), BusError> {
+        if matches!(self.health.mode, BusMode::Failed | BusMode::Idle) {
+            return Ok(());
+        }
+        let s = self.cfg.faults.shutdown;
+        self.enter(s)?;
+        Ok(())
+    }
+
+    /// Leave a Holding/TorqueOff safe state: re-read the pose, hold it with torque on, ramp again.
+    pub fn resume(&mut self) -> Result<(), BusError> {
+        if self.health.mode == BusMode::Failed {
+            return Err(BusError::BusLost("cannot resume a failed bus; reopen it".into()));
+        }
+        self.start().map(|_| ())
+    }
+
+    /// Goal Position ticks sent in the latest Sync Write (for tests and diagnostics).
+    pub fn goal_ticks(&self) -> &[i32] {
+        &self.goal_ticks
+    }
+}
+
+impl ServoBus for DynamixelBus {
+    fn joint_names(&self) -> &[String] {
+        &self.names
+    }
+
+    fn set_torque(&mut self, enabled: bool) -> Result<(), BusError> {
+        if enabled && self.health.mode != BusMode::Ramping && self.health.mode != BusMode::Running {
+            // Torque on only through start(): it holds the present pose and ramps.
+            return self.start().map(|_| ());
+        }
+        if !enabled {
+            self.set_torque_raw(false)?;
+            self.health.mode = BusMode::TorqueOff;
+        }
+        Ok(())
+    }
+
+    fn write_targets(&mut self, targets: &[JointCommand]) -> Result<(), BusError> {
+        if targets.len() != self.names.len() {
+            return Err(BusError::Length { expected: self.names.len(), got: targets.len() });
+        }
+        match self.health.mode {
+            BusMode::Running | BusMode::Ramping => {}
+            BusMode::Idle => return Err(BusError::Config("call start() before writing targets".into())),
+            BusMode::Failed => return Err(BusError::BusLost("the bus failed earlier; reopen it".into())),
+            mode @ (BusMode::Holding | BusMode::TorqueOff) => {
+                let event = self.health.last_fault.unwrap_or(FaultEvent::BusLost);
+                return Err(BusError::Fault { event, mode });
+            }
+        }
+        let ramping = self.health.mode == BusMode::Ramping;
+        let s = if ramping { self.ramp_fraction() } else { 1.0 };
+        for (i, t) in targets.iter().enumerate() {
+            let j = &self.cfg.joint[i];
+            let target = t.position.clamp(j.min, j.max);
+            let target = if target.is_nan() { self.states[i].position } else { target };
+            let q = if ramping { self.ramp_from[i] + (target - self.ramp_from[i]) * s } else { target };
+            self.goal_ticks[i] = ct::rad_to_ticks(j.servo_from_joint(q));
+        }
+        if ramping {
+            self.ramp_cycle += 1;
+            if self.ramp_cycle >= self.ramp_cycles {
+                self.health.mode = BusMode::Running;
+            }
+        }
+        match self.send_goals() {
+            Ok(()) => Ok(()),
+            Err(BusError::BusLost(w)) => Err(self.bus_lost(w)),
+            Err(e) => Err(e),
+        }
+    }
+
+    fn read_states(&mut self, out: &mut [JointState]) -> Result<(), BusError> {
+        if out.len() != self.names.len() {
+            return Err(BusError::Length { expected: self.names.len(), got: out.len() });
+        }
+        if self.health.mode == BusMode::Failed {
+            self.absorb_none(out);
+            return Err(BusError::BusLost("the bus failed earlier; reopen it".into()));
+        }
+        let summary = match self.read_group() {
+            Ok(s) => s,
+            Err(BusError::BusLost(w)) => {
+                self.absorb_none(out);
+                return Err(self.bus_lost(w));
+            }
+            Err(e) => return Err(e),
+        };
+        self.health.cycles += 1;
+        self.absorb(out);
+        let active = matches!(self.health.mode, BusMode::Running | BusMode::Ramping);
+        let limit = self.cfg.faults.silent_cycles;
+        if summary.answered == 0 && self.missed.iter().all(|&m| m >= limit) {
+            let e = self.bus_lost(format!("no servo answered for {limit} cycles"));
+            return Err(e);
+        }
+        if !active {
+            return Ok(());
+        }
+        for i in 0..self.slots.len() {
+            if self.slots[i].seen && self.slots[i].error & status_error::ALERT != 0 {
+                if let Some(e) = self.handle_alert(i) {
+                    self.refresh_out(out);
+                    return Err(e);
+                }
+            }
+        }
+        if let Some(i) = self.missed.iter().position(|&m| m >= limit) {
+            let event = FaultEvent::Silent { joint: i, id: self.slots[i].id, cycles: self.missed[i] };
+            let e = self.fault(event, self.cfg.faults.safe_state);
+            return Err(e);
+        }
+        Ok(())
+    }
+
+    fn safe_state(&mut self) -> Result<(), BusError> {
+        let s = self.cfg.faults.safe_state;
+        self.enter(s).map(|_| ())
+    }
+
+    fn cycle_time(&self) -> Duration {
+        self.cycle_time
+    }
+
+    fn scan(&mut self) -> Result<Vec<DeviceInfo>, BusError> {
+        crate::tools::broadcast_scan(&mut self.bus, self.cfg.bus.baud)
+    }
+
+    fn health(&self) -> BusHealth {
+        self.health
+    }
+}
+
+impl DynamixelBus {
+    fn absorb_none(&mut self, out: &mut [JointState]) {
+        let now = Instant::now();
+        for (i, o) in out.iter_mut().enumerate().take(self.states.len()) {
+            *o = self.states[i];
+            o.age_s = self.last_good[i].map_or(f64::INFINITY, |t| now.duration_since(t).as_secs_f64());
+        }
+    }
+
+    fn refresh_out(&mut self, out: &mut [JointState]) {
+        for (i, o) in out.iter_mut().enumerate().take(self.states.len()) {
+            o.hardware_error = self.states[i].hardware_error;
+        }
+    }
+}
+
+impl Drop for DynamixelBus {
+    fn drop(&mut self) {
+        let _ = self.shutdown();
+    }
+}
