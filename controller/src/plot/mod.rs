@@ -1,1 +1,2 @@
 //! Figures.
+pub mod fig1;
