@@ -318,7 +318,8 @@ pub fn from_bvh(bvh: &Bvh, file: &Path, opts: &LoadOptions) -> Result<Demonstrat
         let r = 1.0 / bvh.frame_time_s;
         if r >= 1.0 && ((r - r.round()) / r).abs() < 1e-4 { r.round() } else { r }
     };
-    let (data, root) = if src_rate == opts.rate_hz {
+    let raw_rate = 1.0 / bvh.frame_time_s;
+    let (data, root) = if src_rate == opts.rate_hz || ((raw_rate - opts.rate_hz) / opts.rate_hz).abs() < 1e-4 {
         (data, root)
     } else {
         let times: Vec<f64> = (0..frames.len()).map(|k| k as f64 / src_rate).collect();

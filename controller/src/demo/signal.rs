@@ -39,14 +39,15 @@ pub fn interp(times: &[f64], ys: &[f64], t: f64) -> f64 {
 }
 
 /// Resample the rows of `data` (columns at strictly increasing `times`, s) onto the uniform
-/// grid `times[0] + j / rate_hz`, `j = 0..`, up to and including `times[last]` (± 1e-9 s).
+/// grid `times[0] + j / rate_hz`, `j = 0..`, up to and including `times[last]` (within 1e-6
+/// samples; values past the end are clamped to the last sample).
 pub fn resample(data: &DMatrix<f64>, times: &[f64], rate_hz: f64) -> DMatrix<f64> {
     let n = times.len();
     if n == 0 {
         return DMatrix::zeros(data.nrows(), 0);
     }
     let span = times[n - 1] - times[0];
-    let m = (span * rate_hz + 1e-9).floor() as usize + 1;
+    let m = (span * rate_hz + 1e-6).floor() as usize + 1;
     let mut out = DMatrix::zeros(data.nrows(), m);
     let mut row = vec![0.0; n];
     for r in 0..data.nrows() {
