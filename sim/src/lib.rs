@@ -13,6 +13,8 @@
 //! MuJoCo (3.17.0) is linked dynamically through `mujoco-rs`; install it once with
 //! `scripts/setup-mujoco.sh`.
 
+#![warn(missing_docs)]
+
 pub mod config;
 pub mod error;
 pub mod harness;

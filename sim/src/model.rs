@@ -150,7 +150,8 @@ impl RobotMap {
             let gain = model.actuator_gainprm()[aid];
             let bias = model.actuator_biasprm()[aid];
             if model.actuator_gaintype()[aid] != mjtGain::mjGAIN_FIXED
-                || !(gain[0] > 0.0)
+                || gain[0].is_nan()
+                || gain[0] <= 0.0
                 || (bias[1] + gain[0]).abs() > 1e-9 * gain[0]
             {
                 return Err(bad("is not a position servo (MJCF <position>)".into()));

@@ -76,7 +76,7 @@ impl BaseState {
 pub fn tilt_of(q: &[f64; 4]) -> f64 {
     let [w, x, y, z] = *q;
     let n2 = w * w + x * x + y * y + z * z;
-    if !(n2 > 0.0) {
+    if n2.is_nan() || n2 <= 0.0 {
         return f64::NAN;
     }
     // R[2][2] = 1 - 2(x²+y²) for a unit quaternion.
@@ -187,8 +187,8 @@ pub(crate) fn accumulate_foot_contacts<M: ModelType>(
             let foot = if o.foot == 1 { &mut fc.left } else { &mut fc.right };
             foot.in_contact = true;
             foot.points += 1;
-            for k in 0..3 {
-                foot.force[k] += sign * fw[k];
+            for (f, w) in foot.force.iter_mut().zip(fw) {
+                *f += sign * w;
             }
         }
     }

@@ -114,8 +114,8 @@ impl ServoChain {
     /// Makes every stage (pending, latency line, goal, setpoint) hold `q` (MJCF frame, rad):
     /// used for reset and for the safe state "hold the present pose".
     pub fn hold(&mut self, q: &[f64]) {
-        for i in 0..self.n.min(q.len()) {
-            let v = clamp(q[i], self.range[i]);
+        for (i, &qi) in q.iter().enumerate().take(self.n) {
+            let v = clamp(qi, self.range[i]);
             self.pending[i] = v;
             self.goal[i] = v;
             self.setpoint[i] = v;
