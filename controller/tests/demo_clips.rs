@@ -33,7 +33,7 @@ const CLIPS: &[(&str, &str, usize, Option<f64>)] = &[
 
 fn summary(name: &str, i: &SourceInfo, d: &synergait::demo::Demonstration) -> String {
     format!(
-        "{name}: family {:?}, {} ch × {} frames @ {} Hz (src {} frames @ {:.1} Hz, tpose dropped {}), units {:?}, period {:?}, whole cycles {} of {} intervals, ref {:?}",
+        "{name}: family {:?}, {} ch × {} frames @ {} Hz (src {} frames @ {:.1} Hz, tpose dropped {}), units {:?}, period {:?} (periodicity {:.2}), whole cycles {} of {} intervals, ref {:?}",
         i.family,
         d.clip.channels(),
         d.clip.frames(),
@@ -43,6 +43,7 @@ fn summary(name: &str, i: &SourceInfo, d: &synergait::demo::Demonstration) -> St
         i.tpose_dropped,
         i.units_label,
         d.cycles.period_s.map(|p| (p * 1000.0).round() / 1000.0),
+        d.cycles.periodicity.unwrap_or(f64::NAN),
         d.cycles.count(),
         d.cycles.whole.len(),
         d.cycles.reference_channel
@@ -75,7 +76,13 @@ fn all_shared_clips_load_to_51_channels_with_plausible_periods() {
         let root = d.root_translation_m.as_ref().unwrap();
         let h = root.row(1).mean();
         assert!((0.75..1.15).contains(&h), "{name}: pelvis height {h} m");
+        if knee.is_none() {
+            // cmu_131_01: stylised start–walk–stop with spins: no steady gait, so no whole cycle
+            // may be claimed (PROVENANCE: period unreliable).
+            assert_eq!(d.cycles.count(), 0, "{name}");
+        }
         if let Some(k) = knee {
+            assert!(d.cycles.count() >= 1, "{name}");
             match d.cycles.period_s {
                 Some(p) if (p - k).abs() <= 0.1 * k => {}
                 other => failures.push(format!("{name}: period {other:?}, PROVENANCE knee period {k}")),

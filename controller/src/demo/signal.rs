@@ -75,7 +75,8 @@ pub struct Cycles {
     /// The same boundaries in seconds from the clip start (sub-sample precision).
     pub boundary_times_s: Vec<f64>,
     /// Per interval `boundaries[k]..boundaries[k+1]`: whether it is an accepted whole cycle
-    /// (duration within 0.75–1.33 periods and gait amplitude ≥ 35 % of the clip's median).
+    /// (periodicity ≥ [`CycleOptions::min_periodicity`], duration within 0.75–1.33 periods and
+    /// gait amplitude ≥ 35 % of the clip's median).
     pub whole: Vec<bool>,
     /// Channel whose first-harmonic phase defines the boundaries.
     pub reference_channel: Option<String>,
@@ -111,11 +112,24 @@ pub struct CycleOptions {
     /// Prefix of the channels to take the phase reference from (`"l_hip."`); the channel with
     /// the largest first-harmonic amplitude among them is used (all channels if none match).
     pub reference_prefix: String,
+    /// Channels the period is measured on (prefix match): by default the legs (hips, knees,
+    /// ankles), as arm and trunk channels of stylised clips carry slow non-gait motion; all
+    /// channels if none match.
+    pub period_prefixes: Vec<String>,
+    /// Minimum autocorrelation at the period for any cycle to be accepted as whole (0.4):
+    /// below it the period is still reported but the clip is not treated as a steady gait.
+    pub min_periodicity: f64,
 }
 
 impl Default for CycleOptions {
     fn default() -> Self {
-        CycleOptions { min_period_s: 0.5, max_period_s: 2.5, reference_prefix: "l_hip.".into() }
+        CycleOptions {
+            min_period_s: 0.5,
+            max_period_s: 2.5,
+            reference_prefix: "l_hip.".into(),
+            min_periodicity: 0.4,
+            period_prefixes: ["l_hip.", "r_hip.", "l_knee.", "r_knee.", "l_ankle.", "r_ankle."].map(String::from).to_vec(),
+        }
     }
 }
 
@@ -142,10 +156,36 @@ pub fn autocorrelation(data: &DMatrix<f64>, max_lag: usize) -> Vec<f64> {
     out
 }
 
-/// Period (s) and autocorrelation value: the first autocorrelation peak within the plausible
-/// range whose value is ≥ 80 % of the best peak there, refined by a parabola through the peak
-/// and its neighbours. Lags are limited to 75 % of the clip so every lag has overlap.
-pub fn detect_period(data: &DMatrix<f64>, rate_hz: f64, opts: &CycleOptions) -> Option<(f64, f64)> {
+/// Subtract from each row its centred moving average over `width` samples (truncated at the
+/// ends): a high-pass that keeps periods shorter than `width` and removes slow drifts
+/// (start/stop, posture changes).
+pub fn highpass(data: &DMatrix<f64>, width: usize) -> DMatrix<f64> {
+    let n = data.ncols();
+    let h = width / 2;
+    let mut out = data.clone();
+    for r in 0..data.nrows() {
+        let mut cs = vec![0.0; n + 1];
+        for t in 0..n {
+            cs[t + 1] = cs[t] + data[(r, t)];
+        }
+        for t in 0..n {
+            let (a, b) = (t.saturating_sub(h), (t + h + 1).min(n));
+            out[(r, t)] = data[(r, t)] - (cs[b] - cs[a]) / (b - a) as f64;
+        }
+    }
+    out
+}
+
+/// Period (s) and autocorrelation value, measured on the [`CycleOptions::period_prefixes`]
+/// channels after a [`highpass`] of one `max_period_s`: the first autocorrelation peak within
+/// the plausible range whose value is ≥ 80 % of the best peak there, refined by a parabola
+/// through the peak and its neighbours. Lags are limited to 75 % of the clip.
+pub fn detect_period(data: &DMatrix<f64>, names: &[String], rate_hz: f64, opts: &CycleOptions) -> Option<(f64, f64)> {
+    let rows: Vec<usize> = (0..data.nrows())
+        .filter(|&r| names.get(r).is_some_and(|s| opts.period_prefixes.iter().any(|p| s.starts_with(p.as_str()))))
+        .collect();
+    let sel = if rows.is_empty() { data.clone() } else { data.select_rows(rows.iter()) };
+    let data = &highpass(&sel, (opts.max_period_s * rate_hz).round().max(1.0) as usize);
     let n = data.ncols();
     if n < 8 || !(rate_hz > 0.0) {
         return None;
@@ -174,7 +214,7 @@ pub fn detect_period(data: &DMatrix<f64>, rate_hz: f64, opts: &CycleOptions) -> 
 /// Detect gait cycles: period by [`detect_period`], then boundaries where the first-harmonic
 /// phase of the reference channel (sliding one-period window) passes 0 mod 2π.
 pub fn detect_cycles(data: &DMatrix<f64>, names: &[String], rate_hz: f64, opts: &CycleOptions) -> Cycles {
-    let Some((period, val)) = detect_period(data, rate_hz, opts) else {
+    let Some((period, val)) = detect_period(data, names, rate_hz, opts) else {
         return Cycles::none();
     };
     let n = data.ncols();
@@ -272,7 +312,7 @@ pub fn detect_cycles(data: &DMatrix<f64>, names: &[String], rate_hz: f64, opts: 
             let d = ab[1] - ab[0];
             let (i0, i1) = (ab[0].ceil() as usize, (ab[1].floor() as usize).min(n - 1));
             let mean_amp = if i1 >= i0 { ampl[i0..=i1].iter().sum::<f64>() / (i1 - i0 + 1) as f64 } else { 0.0 };
-            d >= 0.75 * p && d <= 1.33 * p && mean_amp >= 0.35 * median
+            val >= opts.min_periodicity && d >= 0.75 * p && d <= 1.33 * p && mean_amp >= 0.35 * median
         })
         .collect();
     Cycles {
@@ -375,7 +415,7 @@ mod tests {
     #[test]
     fn no_period_in_noise_free_constant() {
         let m = DMatrix::from_element(3, 500, 1.0);
-        assert!(detect_period(&m, 120.0, &CycleOptions::default()).is_none());
+        assert!(detect_period(&m, &[], 120.0, &CycleOptions::default()).is_none());
         let m = DMatrix::from_element(3, 3, 1.0);
         assert_eq!(detect_cycles(&m, &[], 120.0, &CycleOptions::default()), Cycles::none());
     }
