@@ -352,9 +352,16 @@ impl World {
         self.data.model()
     }
 
-    /// The MuJoCo data (read-only), e.g. for a viewer.
+    /// The MuJoCo data (read-only).
     pub fn data(&self) -> &MjData<Box<MjModel>> {
         &self.data
+    }
+
+    /// Shows the present state in a passive MuJoCo viewer (feature `viewer`); create it with
+    /// `mujoco_rs::viewer::MjViewer::launch_passive(world.model(), 0)`.
+    #[cfg(feature = "viewer")]
+    pub fn sync_viewer(&mut self, viewer: &mut mujoco_rs::viewer::MjViewer) {
+        viewer.sync_data(&mut self.data);
     }
 
     /// Copies the full physics state (time, qpos, qvel, act, ctrl, ...) into `out`, for
@@ -510,10 +517,23 @@ impl ServoBus for RobotBus<'_> {
     }
 }
 
+/// When a [`Harness`] advances simulated time.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Clock {
+    /// Only [`Harness::tick`] advances time (the caller drives the clock).
+    #[default]
+    Manual,
+    /// Every [`ServoBus::read_states`] first runs one control tick, so a loop that only knows the
+    /// trait (per cycle: `write_targets`, then `read_states`) runs in lock-step with the
+    /// simulation: the states it reads are one control period after the previous read.
+    TickOnRead,
+}
+
 /// A single-robot simulation: a [`World`] with one robot, usable directly as a [`ServoBus`].
 #[derive(Debug)]
 pub struct Harness {
     world: World,
+    clock: Clock,
 }
 
 impl Harness {
@@ -525,7 +545,17 @@ impl Harness {
                 cfg.robots.len()
             )));
         }
-        Ok(Self { world: World::new(cfg)? })
+        Ok(Self { world: World::new(cfg)?, clock: Clock::Manual })
+    }
+
+    /// Sets when simulated time advances (default [`Clock::Manual`]).
+    pub fn set_clock(&mut self, clock: Clock) {
+        self.clock = clock;
+    }
+
+    /// When simulated time advances.
+    pub fn clock(&self) -> Clock {
+        self.clock
     }
 
     /// The robot at the origin with default periods (2 ms physics, 8 ms control).
@@ -586,6 +616,12 @@ impl ServoBus for Harness {
         write_targets(&mut self.world, 0, targets)
     }
     fn read_states(&mut self, out: &mut [JointState]) -> std::result::Result<(), BusError> {
+        if out.len() != self.world.robots[0].map.joints.len() {
+            return read_states(&self.world, 0, out);
+        }
+        if self.clock == Clock::TickOnRead {
+            self.world.tick();
+        }
         read_states(&self.world, 0, out)
     }
     fn safe_state(&mut self) -> std::result::Result<(), BusError> {

@@ -25,7 +25,7 @@ pub mod servo;
 
 pub use config::{ImuSource, Integrator, JointConfig, Placement, RobotConfig, SceneConfig, ServoConfig};
 pub use error::{Result, SimError};
-pub use harness::{Harness, RobotBus, World};
+pub use harness::{Clock, Harness, RobotBus, World};
 pub use sensors::{BaseState, FootContact, FootContacts, ImuReading};
 
 /// The MuJoCo library version this crate runs against (e.g. `"3.17.0"`).

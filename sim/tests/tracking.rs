@@ -89,3 +89,26 @@ fn velocity_limit_slows_a_step() {
     h.read_states(&mut states).unwrap();
     assert!((states[k].position - (start + 1.0)).abs() < 0.05, "reaches the target: {}", states[k].position);
 }
+
+/// With `Clock::TickOnRead`, a loop that only uses the ServoBus trait (write, then read) runs in
+/// lock-step: each read is one control period later, and a target acts after one cycle.
+#[test]
+fn tick_on_read_clock_runs_lockstep_through_the_trait() {
+    use synergait_sim::Clock;
+    let mut h = Harness::from_robot(common::own_op3()).unwrap();
+    h.set_clock(Clock::TickOnRead);
+    let k = h.joint_names().iter().position(|n| n == "r_el").unwrap();
+    let mut cmd: Vec<JointCommand> = h.stand_pose().iter().map(|&p| JointCommand { position: p }).collect();
+    let mut s = vec![JointState::default(); cmd.len()];
+    let start = h.stand_pose()[k];
+    cmd[k].position = start + 0.3;
+    for i in 1..=125 {
+        h.write_targets(&cmd).unwrap();
+        h.read_states(&mut s).unwrap();
+        assert!((h.time() - i as f64 * 0.008).abs() < 1e-9);
+        if i == 1 {
+            assert!((s[k].position - start).abs() < 1e-3, "one-cycle latency: not moved yet");
+        }
+    }
+    assert!((s[k].position - (start + 0.3)).abs() < 0.03, "{}", s[k].position);
+}
