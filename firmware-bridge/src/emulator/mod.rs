@@ -4,6 +4,7 @@
 pub mod chain;
 pub mod pty;
 pub mod servo;
+pub mod spec;
 
 pub use chain::{Chain, ChainOptions, ChainStats, ScheduledFault, TimeMode};
 pub use pty::{Emulator, PtyError};

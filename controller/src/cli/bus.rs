@@ -1,0 +1,172 @@
+//! `synergait bus …`: commands for people at a real robot (ROBOTIS U2D2 or OpenCR on Linux):
+//! scan the bus, read or write one control-table register, torque on/off, and the present pose
+//! in radians by joint name. The logic lives in `firmware_bridge::tools`.
+
+use std::path::PathBuf;
+
+use anyhow::{bail, Context};
+use firmware_bridge::dynamixel::budget;
+use firmware_bridge::tools::{self, DEFAULT_BAUD, DEFAULT_PORT};
+use firmware_bridge::RobotConfig;
+
+/// Arguments of `synergait bus`.
+#[derive(Debug, clap::Args)]
+#[command(after_help = "Examples:\n  synergait bus scan --json\n  synergait bus read 7 132        # Present Position of servo 7\n  synergait bus write 7 65 1      # LED on\n  synergait bus torque off\n  synergait bus pose --robot config/robots/op3-dynamixel.toml")]
+pub struct BusArgs {
+    /// Serial device: a U2D2 is usually /dev/ttyUSB0, an OpenCR /dev/ttyACM0.
+    #[arg(long, global = true, default_value = DEFAULT_PORT, value_name = "PORT")]
+    pub port: String,
+    /// Baud rate in bits/s (OP3: 2000000; factory default of X servos: 57600).
+    #[arg(long, global = true, default_value_t = DEFAULT_BAUD, value_name = "BAUD")]
+    pub baud: u32,
+    /// The bus command.
+    #[command(subcommand)]
+    pub command: BusCommand,
+}
+
+/// `synergait bus` subcommands.
+#[derive(Debug, clap::Subcommand)]
+pub enum BusCommand {
+    /// Broadcast ping: list every servo's ID, model number and firmware version.
+    Scan {
+        /// Print one JSON array of {"id", "model", "firmware"}.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Read one register; the size comes from the XM430 control table unless --len is given.
+    Read {
+        /// Servo ID.
+        id: u8,
+        /// Control-table address (e.g. 132 = Present Position).
+        address: u16,
+        /// Bytes to read (default: the item's size).
+        #[arg(long)]
+        len: Option<u16>,
+    },
+    /// Write one register (little endian; size from the control table unless --len is given).
+    Write {
+        /// Servo ID (254 = broadcast).
+        id: u8,
+        /// Control-table address (e.g. 64 = Torque Enable).
+        address: u16,
+        /// Value to write (raw units).
+        #[arg(allow_negative_numbers = true)]
+        value: i64,
+        /// Bytes to write (default: the item's size).
+        #[arg(long)]
+        len: Option<u16>,
+    },
+    /// Torque on or off on every servo (broadcast).
+    Torque {
+        /// on | off
+        #[arg(value_parser = ["on", "off"])]
+        state: String,
+    },
+    /// Present pose in radians by joint name, from the robot's joint map.
+    Pose {
+        /// Robot config (joint map).
+        #[arg(long, default_value = "config/robots/op3-dynamixel.toml", value_name = "TOML")]
+        robot: PathBuf,
+        /// Print JSON instead of a table.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Print the bus-budget table (wire time per cycle at 1, 2, 3 and 4 Mbps).
+    Budget {
+        /// Servos on the bus.
+        #[arg(long, default_value_t = 20)]
+        servos: usize,
+        /// Return Delay Time, microseconds.
+        #[arg(long, default_value_t = 0.0)]
+        return_delay_us: f64,
+        /// Control period, milliseconds.
+        #[arg(long, default_value_t = 8.0)]
+        period_ms: f64,
+    },
+}
+
+fn open(args: &BusArgs) -> anyhow::Result<firmware_bridge::dynamixel::fast_sync_read::Link> {
+    tools::open_raw(&args.port, args.baud).with_context(|| {
+        let ports = tools::list_ports();
+        if ports.is_empty() {
+            "no serial ports found: is the U2D2/OpenCR plugged in?".to_string()
+        } else {
+            format!("serial ports found: {}", ports.join(", "))
+        }
+    })
+}
+
+/// Run `synergait bus`.
+pub fn run(args: BusArgs) -> anyhow::Result<()> {
+    match &args.command {
+        BusCommand::Scan { json } => {
+            let mut link = open(&args)?;
+            let found = tools::broadcast_scan(&mut link, args.baud)?;
+            if *json {
+                println!("{}", serde_json::to_string(&found)?);
+            } else if found.is_empty() {
+                println!("no servo answered on {} at {} baud", args.port, args.baud);
+            } else {
+                println!("{:>4}  {:>6}  {:>8}", "id", "model", "firmware");
+                for d in &found {
+                    println!("{:>4}  {:>6}  {:>8}", d.id, d.model, d.firmware);
+                }
+            }
+        }
+        BusCommand::Read { id, address, len } => {
+            let mut link = open(&args)?;
+            let n = len.unwrap_or_else(|| tools::item_size(*address));
+            let (data, err) = tools::read_register(&mut link, *id, *address, n)?;
+            if err & 0x7F != 0 {
+                bail!("servo {id} answered status error 0x{err:02x} ({})", tools::status_text(err));
+            }
+            let mut v: i64 = 0;
+            for (k, b) in data.iter().enumerate().take(8) {
+                v |= i64::from(*b) << (8 * k);
+            }
+            // Sign-extend 2- and 4-byte values.
+            let v = match data.len() {
+                2 => i64::from(v as u16 as i16),
+                4 => i64::from(v as u32 as i32),
+                _ => v,
+            };
+            let alert = if err & 0x80 != 0 { "  (alert: hardware error set)" } else { "" };
+            println!("{v}{alert}");
+        }
+        BusCommand::Write { id, address, value, len } => {
+            let mut link = open(&args)?;
+            let n = usize::from(len.unwrap_or_else(|| tools::item_size(*address)));
+            if !(1..=4).contains(&n) {
+                bail!("--len must be 1, 2 or 4");
+            }
+            let data = &value.to_le_bytes()[..n];
+            let err = tools::write_register(&mut link, *id, *address, data)?;
+            if err & 0x7F != 0 {
+                bail!("servo {id} refused the write: status error 0x{err:02x} ({})", tools::status_text(err));
+            }
+        }
+        BusCommand::Torque { state } => {
+            let mut link = open(&args)?;
+            tools::torque_all(&mut link, state == "on")?;
+        }
+        BusCommand::Pose { robot, json } => {
+            let cfg = RobotConfig::load(robot)?;
+            let mut link = open(&args)?;
+            let pose = tools::pose(&mut link, &cfg);
+            if *json {
+                println!("{}", serde_json::to_string(&pose)?);
+            } else {
+                for p in &pose {
+                    match p.position_rad {
+                        Some(q) => println!("{:<12} {:>3}  {:+.4} rad", p.name, p.id, q),
+                        None => println!("{:<12} {:>3}  (no answer)", p.name, p.id),
+                    }
+                }
+            }
+        }
+        BusCommand::Budget { servos, return_delay_us, period_ms } => {
+            print!("{}", budget::table(*servos, return_delay_us * 1e-6, period_ms * 1e-3));
+        }
+    }
+    Ok(())
+}

@@ -1,0 +1,98 @@
+//! `synergait emulate` and `synergait bus …` end to end: the binary serves an emulated chain on a
+//! pty, and the bus commands talk to it through the real serial path.
+
+use std::io::{BufRead, BufReader};
+use std::process::{Child, Command, Stdio};
+
+const BIN: &str = env!("CARGO_BIN_EXE_synergait");
+
+struct Emu {
+    child: Child,
+    port: String,
+}
+
+impl Drop for Emu {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+fn emulate(extra: &[&str]) -> Emu {
+    let mut child = Command::new(BIN)
+        .args(["emulate", "--ids", "1-20", "--duration", "60"])
+        .args(extra)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::null())
+        .spawn()
+        .expect("spawn synergait emulate");
+    let stdout = child.stdout.take().unwrap();
+    let mut line = String::new();
+    BufReader::new(stdout).read_line(&mut line).unwrap();
+    let port = line.trim().strip_prefix("PORT ").unwrap_or_else(|| panic!("first line was {line:?}")).to_string();
+    assert!(port.starts_with("/dev/"), "{port}");
+    Emu { child, port }
+}
+
+fn bus(port: &str, args: &[&str]) -> (bool, String, String) {
+    let out = Command::new(BIN).arg("bus").args(args).args(["--port", port]).output().unwrap();
+    (out.status.success(), String::from_utf8_lossy(&out.stdout).into_owned(), String::from_utf8_lossy(&out.stderr).into_owned())
+}
+
+#[test]
+fn scan_json_lists_twenty_servos() {
+    let emu = emulate(&[]);
+    let (ok, out, err) = bus(&emu.port, &["scan", "--json"]);
+    assert!(ok, "{err}");
+    let v: serde_json::Value = serde_json::from_str(out.trim()).unwrap();
+    let arr = v.as_array().unwrap();
+    assert_eq!(arr.len(), 20);
+    for (i, d) in arr.iter().enumerate() {
+        assert_eq!(d["id"], i as u64 + 1);
+        assert_eq!(d["model"], 1020);
+        assert!(d["firmware"].is_u64());
+    }
+}
+
+#[test]
+fn read_write_torque_and_pose() {
+    let emu = emulate(&[]);
+    let (ok, out, err) = bus(&emu.port, &["read", "3", "0"]);
+    assert!(ok, "{err}");
+    assert_eq!(out.trim(), "1020");
+    let (ok, _, err) = bus(&emu.port, &["write", "3", "65", "1"]);
+    assert!(ok, "{err}");
+    assert_eq!(bus(&emu.port, &["read", "3", "65"]).1.trim(), "1");
+    // EEPROM write with torque on is refused with the servo's access error.
+    assert!(bus(&emu.port, &["torque", "on"]).0);
+    assert_eq!(bus(&emu.port, &["read", "3", "64"]).1.trim(), "1");
+    let (ok, _, err) = bus(&emu.port, &["write", "3", "11", "4"]);
+    assert!(!ok);
+    assert!(err.contains("access error"), "{err}");
+    assert!(bus(&emu.port, &["torque", "off"]).0);
+    assert_eq!(bus(&emu.port, &["read", "3", "64"]).1.trim(), "0");
+    let robot = concat!(env!("CARGO_MANIFEST_DIR"), "/../config/robots/op3-dynamixel.toml");
+    let (ok, out, err) = bus(&emu.port, &["pose", "--json", "--robot", robot]);
+    assert!(ok, "{err}");
+    let v: serde_json::Value = serde_json::from_str(out.trim()).unwrap();
+    let arr = v.as_array().unwrap();
+    assert_eq!(arr.len(), 20);
+    assert_eq!(arr[6]["name"], "r_hip_yaw");
+    assert_eq!(arr[6]["position_rad"], 0.0);
+}
+
+#[test]
+fn missing_port_is_a_clear_error() {
+    let (ok, _, err) = bus("/dev/does-not-exist", &["scan"]);
+    assert!(!ok);
+    assert!(err.contains("/dev/does-not-exist"), "{err}");
+}
+
+#[test]
+fn budget_table_covers_one_to_four_mbps() {
+    let out = Command::new(BIN).args(["bus", "budget"]).output().unwrap();
+    let s = String::from_utf8_lossy(&out.stdout);
+    for r in ["1 Mbps", "2 Mbps", "3 Mbps", "4 Mbps"] {
+        assert!(s.contains(r), "{s}");
+    }
+}
