@@ -98,11 +98,7 @@ struct Tok<'a> {
 impl Bvh {
     /// Number of frames.
     pub fn frames(&self) -> usize {
-        if self.num_channels == 0 {
-            0
-        } else {
-            self.motion.len() / self.num_channels
-        }
+        self.motion.len().checked_div(self.num_channels).unwrap_or(0)
     }
 
     /// The values of frame `f`.
@@ -425,7 +421,7 @@ impl Bvh {
                 .map(|j| format!("{}.{}", j.name, j.channels[c - j.first_channel].name()))
                 .unwrap_or_else(|| format!("#{c}"))
         };
-        let mut motion: Vec<f64> = Vec::with_capacity(num_channels * declared.min(100_000));
+        let mut motion: Vec<f64> = Vec::with_capacity(num_channels * declared.min(lines.len().saturating_sub(li)));
         let mut frames = 0usize;
         for (i, l) in lines.iter().enumerate().skip(li) {
             let l = l.trim();

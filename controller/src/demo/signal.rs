@@ -187,7 +187,7 @@ pub fn detect_period(data: &DMatrix<f64>, names: &[String], rate_hz: f64, opts: 
     let sel = if rows.is_empty() { data.clone() } else { data.select_rows(rows.iter()) };
     let data = &highpass(&sel, (opts.max_period_s * rate_hz).round().max(1.0) as usize);
     let n = data.ncols();
-    if n < 8 || !(rate_hz > 0.0) {
+    if n < 8 || rate_hz.is_nan() || rate_hz <= 0.0 {
         return None;
     }
     let lmin = ((opts.min_period_s * rate_hz).floor() as usize).max(2);
