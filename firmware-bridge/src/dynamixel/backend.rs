@@ -349,18 +349,9 @@ impl DynamixelBus {
         let now = Instant::now();
         for (i, s) in self.slots.iter().enumerate() {
             if s.seen {
-                let d = &s.data;
-                let cur = i16::from_le_bytes([d[0], d[1]]);
-                let vel = i32::from_le_bytes([d[2], d[3], d[4], d[5]]);
-                let pos = i32::from_le_bytes([d[6], d[7], d[8], d[9]]);
                 let j = &self.cfg.joint[i];
-                self.present_ticks[i] = pos;
                 let st = &mut self.states[i];
-                st.position = j.joint_from_servo(ct::ticks_to_rad(pos));
-                st.velocity = j.direction * f64::from(vel) * ct::RAD_S_PER_VELOCITY_UNIT;
-                st.effort = j.direction * f64::from(cur) * ct::AMPERE_PER_CURRENT_UNIT;
-                st.effort_is_current = true;
-                st.temperature_c = if self.read_len >= 21 { f64::from(d[20]) } else { f64::NAN };
+                self.present_ticks[i] = decode_state(j, &s.data, self.read_len, st);
                 if s.error & status_error::ALERT == 0 {
                     st.hardware_error = 0;
                 }
@@ -497,6 +488,20 @@ impl DynamixelBus {
     pub fn goal_ticks(&self) -> &[i32] {
         &self.goal_ticks
     }
+}
+
+/// Decode one servo's read block (Present Current at offset 0, Velocity at 2, Position at 6,
+/// Temperature at 20 if `read_len` ≥ 21) into joint units; returns the raw position in ticks.
+pub fn decode_state(j: &crate::config::JointConfig, d: &[u8; fsr::MAX_BLOCK], read_len: u16, st: &mut JointState) -> i32 {
+    let cur = i16::from_le_bytes([d[0], d[1]]);
+    let vel = i32::from_le_bytes([d[2], d[3], d[4], d[5]]);
+    let pos = i32::from_le_bytes([d[6], d[7], d[8], d[9]]);
+    st.position = j.joint_from_servo(ct::ticks_to_rad(pos));
+    st.velocity = j.direction * f64::from(vel) * ct::RAD_S_PER_VELOCITY_UNIT;
+    st.effort = j.direction * f64::from(cur) * ct::AMPERE_PER_CURRENT_UNIT;
+    st.effort_is_current = true;
+    st.temperature_c = if read_len >= 21 { f64::from(d[20]) } else { f64::NAN };
+    pos
 }
 
 impl ServoBus for DynamixelBus {

@@ -193,7 +193,8 @@ pub struct GroupReadSummary {
     pub corrupt: u32,
 }
 
-fn reset(slots: &mut [ReadSlot]) {
+/// Mark every slot as not yet answered.
+pub fn reset(slots: &mut [ReadSlot]) {
     for s in slots.iter_mut() {
         s.seen = false;
     }
@@ -215,7 +216,6 @@ pub fn fast_sync_read(link: &mut Link, address: u16, len: u16, slots: &mut [Read
     })?;
     let deadline = Instant::now() + timeout;
     let mut summary = GroupReadSummary::default();
-    let l = usize::from(len).min(MAX_BLOCK);
     loop {
         match link.recv(deadline) {
             Ok(FrameHead::Packet { id: BROADCAST_ID, instruction: inst::STATUS, .. }) => break,
@@ -229,6 +229,17 @@ pub fn fast_sync_read(link: &mut Link, address: u16, len: u16, slots: &mut [Read
         }
     }
     let p = link.params();
+    let parsed = parse_fast_sync(p, len, slots);
+    summary.answered = parsed.answered;
+    summary.corrupt += parsed.corrupt;
+    Ok(summary)
+}
+
+/// Split the parameters of a Fast Sync Read reply (`ERR ID DATA CRC …`, error byte first) into
+/// the slots, matched by ID. Stops at the first block that matches no slot (or a duplicate).
+pub fn parse_fast_sync(p: &[u8], len: u16, slots: &mut [ReadSlot]) -> GroupReadSummary {
+    let l = usize::from(len).min(MAX_BLOCK);
+    let mut summary = GroupReadSummary::default();
     let mut pos = 0usize;
     while pos + 2 + l <= p.len() {
         let (err, id) = (p[pos], p[pos + 1]);
@@ -247,7 +258,7 @@ pub fn fast_sync_read(link: &mut Link, address: u16, len: u16, slots: &mut [Read
             }
         }
     }
-    Ok(summary)
+    summary
 }
 
 /// Plain Sync Read of `len` bytes at `address`; replies are matched to slots by ID and
