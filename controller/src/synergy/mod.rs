@@ -2,6 +2,8 @@
 
 pub mod anechoic;
 pub mod fourier;
+pub mod learn;
+pub mod model;
 pub mod nmf;
 pub mod pca;
 pub mod ica;

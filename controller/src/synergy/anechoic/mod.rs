@@ -44,7 +44,7 @@ pub struct AnechoicOptions {
     pub search_min_gain: f64,
     /// Largest number of sources searched exhaustively on a delay grid.
     pub exhaustive_max_sources: usize,
-    /// Grid points per cycle of the exhaustive search for 3 sources (2 sources use `T`).
+    /// Grid points per cycle of the exhaustive search for 3 sources (0: `T`, one per sample).
     pub exhaustive_points_3: usize,
     /// Random starts of the coordinate search for more sources than `exhaustive_max_sources`.
     pub random_starts: usize,
@@ -56,6 +56,10 @@ pub struct AnechoicOptions {
     pub pca_start: bool,
     /// Seed of all random choices (deterministic for a given seed).
     pub seed: u64,
+    /// Iterations every start runs before the best one is continued.
+    pub screening_iterations: usize,
+    /// Largest number of global searches per start.
+    pub max_searches: usize,
 }
 
 impl Default for AnechoicOptions {
@@ -67,11 +71,13 @@ impl Default for AnechoicOptions {
             search_min_gain: 1e-5,
             exhaustive_max_sources: 3,
             exhaustive_points_3: 0,
-            random_starts: 8,
+            random_starts: 4,
             nmf_seeds: 2,
-            nmf_iterations: 800,
+            nmf_iterations: 400,
             pca_start: true,
             seed: 1,
+            screening_iterations: 20,
+            max_searches: 8,
         }
     }
 }
@@ -140,101 +146,159 @@ fn fit_of(prob: &Problem, p: &Params, error: f64, start: String, iterations: usi
     }
 }
 
-/// One sweep of the row step over all groups; with `search`, every group is also searched
-/// globally. Returns the new error.
-fn sweep_rows(prob: &Problem, p: &mut Params, search: Option<(&SearchTables, &SearchOptions)>, rng: &mut StdRng) -> f64 {
+/// Fit one group (local step, or global search if `search` is given) from the parameters `p`;
+/// returns its error and its new delays and weights.
+fn fit_group(prob: &Problem, p: &Params, c: usize, search: Option<(&SearchTables, &SearchOptions)>, seed: u64) -> (f64, (Vec<f64>, Vec<f64>)) {
     let k = prob.k();
-    let max_rows = prob.groups.members.iter().map(|m| m.len()).max().unwrap_or(1);
-    let mut z = vec![Complex64::new(0.0, 0.0); max_rows * k];
-    let mut total = 0.0;
-    let snapshot = p.clone();
-    for c in 0..prob.groups.len() {
-        let mut g = GroupFit::new(prob, &snapshot, c);
-        if let Some((tables, opts)) = search {
-            search_group(prob, &snapshot, &mut g, tables, opts, rng);
-        } else {
-            let before = g.snapshot();
-            let e0 = g.error();
-            for j in 0..p.n {
-                g.newton_coordinate(&snapshot, j, &mut z[..g.row_count() * k], 1.0);
-            }
-            g.solve_weights();
-            if g.error() > e0 {
-                g.restore(&snapshot, &before);
-            }
+    let mut g = GroupFit::new(prob, p, c);
+    if let Some((tables, opts)) = search {
+        let mut rng = StdRng::seed_from_u64(seed ^ (c as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15));
+        search_group(prob, p, &mut g, tables, opts, &mut rng);
+    } else {
+        let mut z = vec![Complex64::new(0.0, 0.0); g.row_count() * k];
+        let before = g.snapshot();
+        let e0 = g.error();
+        for j in 0..p.n {
+            g.newton_coordinate(p, j, &mut z, 1.0);
         }
-        total += g.error();
-        g.store(p);
+        g.solve_weights();
+        if g.error() > e0 {
+            g.restore(p, &before);
+        }
+    }
+    (g.error(), g.snapshot())
+}
+
+/// One sweep of the row step over all groups (groups are independent given the sources, so a
+/// search sweep runs on two threads); with `search`, every group is also searched globally.
+/// Returns the new error.
+fn sweep_rows(prob: &Problem, p: &mut Params, search: Option<(&SearchTables, &SearchOptions)>, rng: &mut StdRng) -> f64 {
+    let groups = prob.groups.len();
+    let seed: u64 = rand::Rng::random(rng);
+    let snapshot = p.clone();
+    let mut results: Vec<Option<(f64, (Vec<f64>, Vec<f64>))>> = vec![None; groups];
+    let workers = if search.is_some() { std::thread::available_parallelism().map_or(1, |v| v.get()).clamp(1, 2) } else { 1 };
+    if workers > 1 {
+        let chunk = groups.div_ceil(workers);
+        std::thread::scope(|scope| {
+            for (w, part) in results.chunks_mut(chunk.max(1)).enumerate() {
+                let snap = &snapshot;
+                scope.spawn(move || {
+                    for (off, slot) in part.iter_mut().enumerate() {
+                        *slot = Some(fit_group(prob, snap, w * chunk + off, search, seed));
+                    }
+                });
+            }
+        });
+    } else {
+        for (c, slot) in results.iter_mut().enumerate() {
+            *slot = Some(fit_group(prob, &snapshot, c, search, seed));
+        }
+    }
+    let n = p.n;
+    let mut total = 0.0;
+    for (c, r) in results.into_iter().enumerate() {
+        let (e, (tau, w)) = r.expect("every group fitted");
+        total += e;
+        p.tau[c * n..(c + 1) * n].copy_from_slice(&tau);
+        for (r, &i) in prob.groups.members[c].iter().enumerate() {
+            p.w[i * n..(i + 1) * n].copy_from_slice(&w[r * n..(r + 1) * n]);
+        }
     }
     total
 }
 
-/// Run the alternating iteration from `p`. Returns the final error and the iterations used.
-fn iterate(prob: &Problem, p: &mut Params, rows_first: bool, opts: &AnechoicOptions, rng: &mut StdRng) -> (f64, usize) {
-    let search_opts = SearchOptions { exhaustive_max: opts.exhaustive_max_sources, random_starts: opts.random_starts, passes: 3 };
-    let pts3 = if opts.exhaustive_points_3 == 0 { (prob.spec.samples / 2).max(8) } else { opts.exhaustive_points_3 };
-    let exhaustive_points = if p.n == 3 { pts3 } else { prob.spec.samples };
+/// The state of one start of the alternating iteration (resumable).
+struct Run {
+    name: String,
+    p: Params,
+    err: f64,
+    it: usize,
+    searches: usize,
+    searching: bool,
+    converged: bool,
+    rng: StdRng,
+}
+
+/// Continue `run` until it converges or reaches `until` iterations.
+fn iterate(prob: &Problem, run: &mut Run, until: usize, opts: &AnechoicOptions) {
+    let search_opts = SearchOptions { exhaustive_max: opts.exhaustive_max_sources, random_starts: if run.searches == 0 { opts.random_starts } else { 0 }, passes: 3 };
+    let pts3 = if opts.exhaustive_points_3 == 0 { prob.spec.samples } else { opts.exhaustive_points_3 };
+    let exhaustive_points = if run.p.n == 3 { pts3 } else { prob.spec.samples };
     let tables_for = |p: &Params| SearchTables::new(prob, p, exhaustive_points, prob.spec.samples, opts.exhaustive_max_sources);
-    let mut err = prob.error(p);
-    if rows_first {
-        let tables = tables_for(p);
-        err = sweep_rows(prob, p, Some((&tables, &search_opts)), rng);
-    }
-    let mut searching = true;
-    let mut it = 0;
-    while it < opts.max_iterations {
-        it += 1;
-        sources::update_sources(prob, p);
-        let do_search = searching && it % opts.search_every.max(1) == 0;
-        let before = prob.error(p).min(err);
+    while !run.converged && run.it < until.min(opts.max_iterations) {
+        run.it += 1;
+        sources::update_sources(prob, &mut run.p);
+        let do_search = run.searching && (run.it == 1 || run.it % opts.search_every.max(1) == 0);
+        let before = prob.error(&run.p).min(run.err);
         let new_err = if do_search {
-            let tables = tables_for(p);
-            sweep_rows(prob, p, Some((&tables, &search_opts)), rng)
+            let so = SearchOptions { random_starts: if run.searches == 0 { search_opts.random_starts } else { 0 }, ..search_opts };
+            run.searches += 1;
+            let tables = tables_for(&run.p);
+            sweep_rows(prob, &mut run.p, Some((&tables, &so)), &mut run.rng)
         } else {
-            sweep_rows(prob, p, None, rng)
+            sweep_rows(prob, &mut run.p, None, &mut run.rng)
         };
         let gain = (before - new_err) / before.max(1e-300);
-        err = new_err;
+        run.err = new_err;
         if do_search {
-            if gain < opts.search_min_gain {
-                searching = false;
+            if gain < opts.search_min_gain || run.searches >= opts.max_searches {
+                run.searching = false;
             }
         } else if gain < opts.tolerance {
-            break;
+            run.converged = true;
         }
     }
-    (err, it)
 }
 
 /// Fit `n` sources to `spec` with the row grouping `groups`, from all configured starts (and the
-/// warm start `previous`, an `n−1`-source fit of the same data, if given); the lowest error wins.
+/// warm start `previous`, an `n−1`-source fit of the same data, if given). Every start runs a
+/// short screening budget (on both cores); the start with the lowest error then runs to
+/// convergence.
 pub fn fit(spec: &Spectrum, groups: &Groups, n: usize, previous: Option<&AnechoicFit>, opts: &AnechoicOptions, progress: &mut dyn FnMut(Progress)) -> AnechoicFit {
     let prob = Problem::new(spec, groups);
-    let mut starts: Vec<(String, Params, bool)> = Vec::new();
+    let mut starts: Vec<(String, Params)> = Vec::new();
     if let Some(prev) = previous.filter(|f| f.n + 1 == n) {
-        starts.push(("warm".into(), init::from_previous(&prob, &params_of(prev)), false));
+        starts.push(("warm".into(), init::from_previous(&prob, &params_of(prev))));
     }
     for s in 0..opts.nmf_seeds {
-        starts.push((format!("nmf#{s}"), init::from_nmf(&prob, n, opts.nmf_iterations, opts.seed.wrapping_add(s as u64)), true));
+        starts.push((format!("nmf#{s}"), init::from_nmf(&prob, n, opts.nmf_iterations, opts.seed.wrapping_add(s as u64))));
     }
     if opts.pca_start {
-        starts.push(("pca".into(), init::from_pca(&prob, n), true));
+        starts.push(("pca".into(), init::from_pca(&prob, n)));
     }
     let count = starts.len();
-    let mut best: Option<(f64, Params, String, usize)> = None;
-    for (idx, (name, mut p, rows_first)) in starts.into_iter().enumerate() {
-        progress(Progress { n, start: idx, starts: count });
-        let mut rng = StdRng::seed_from_u64(opts.seed.wrapping_mul(31).wrapping_add(idx as u64));
-        sources::normalise_sources(&mut p, prob.k());
-        let (e, its) = iterate(&prob, &mut p, rows_first, opts, &mut rng);
-        if best.as_ref().is_none_or(|b| e < b.0) {
-            best = Some((e, p, name, its));
+    let mut runs: Vec<Run> = starts
+        .into_iter()
+        .enumerate()
+        .map(|(idx, (name, mut p))| {
+            sources::normalise_sources(&mut p, prob.k());
+            let err = prob.error(&p);
+            Run { name, p, err, it: 0, searches: 0, searching: true, converged: false, rng: StdRng::seed_from_u64(opts.seed.wrapping_mul(31).wrapping_add(idx as u64)) }
+        })
+        .collect();
+    // screening: all starts for a short budget, two at a time
+    let workers = std::thread::available_parallelism().map_or(1, |v| v.get()).clamp(1, 2);
+    let chunk = runs.len().div_ceil(workers);
+    std::thread::scope(|scope| {
+        for part in runs.chunks_mut(chunk.max(1)) {
+            let prob = &prob;
+            scope.spawn(move || {
+                for run in part {
+                    iterate(prob, run, opts.screening_iterations, opts);
+                }
+            });
         }
+    });
+    for idx in 0..count {
+        progress(Progress { n, start: idx, starts: count });
     }
-    let (_, mut p, name, its) = best.expect("at least one start");
-    gauge::canonical(&prob, &mut p);
-    let e = prob.error(&p);
-    fit_of(&prob, &p, e, name, its)
+    let best = runs.iter().enumerate().min_by(|a, b| a.1.err.total_cmp(&b.1.err)).map_or(0, |(i, _)| i);
+    let mut run = runs.swap_remove(best);
+    iterate(&prob, &mut run, opts.max_iterations, opts);
+    gauge::canonical(&prob, &mut run.p);
+    let e = prob.error(&run.p);
+    fit_of(&prob, &run.p, e, run.name, run.it)
 }
 
 /// Fits with `1..=max_n` sources, each warm-started from the previous one.

@@ -160,7 +160,7 @@ impl<'p, 'a> GroupFit<'p, 'a> {
     /// current delay, then set the weights. Never increases the group error.
     pub fn newton_coordinate(&mut self, p: &Params, j: usize, z: &mut [Complex64], max_step: f64) {
         self.residual_correlation(p, j, z);
-        let tau = newton_max(&self.prob.omega, z, self.rows.len(), self.k, self.tau[j], max_step, 3);
+        let tau = newton_max(&self.prob.omega, z, self.rows.len(), self.k, self.tau[j], max_step, 2);
         self.apply_coordinate(p, j, tau, z);
     }
 
@@ -204,7 +204,8 @@ pub fn corr_derivs(omega: &[f64], z: &[Complex64], tau: f64) -> (f64, f64, f64) 
     let step = Complex64::from_polar(1.0, omega[0] * tau);
     let mut u = step;
     for (kk, (zk, wk)) in z.iter().zip(omega).enumerate() {
-        if kk % 16 == 15 {
+        if kk % 32 == 31 {
+            // re-anchor the recurrence to keep it exact to rounding
             u = Complex64::from_polar(1.0, wk * tau);
         }
         let v = zk * u;

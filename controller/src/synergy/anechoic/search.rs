@@ -199,19 +199,26 @@ fn exhaustive(prob: &Problem, p: &Params, g: &GroupFit, tables: &SearchTables) -
     let pts = tables.points;
     let rows = g.row_count();
     let t = prob.spec.samples as f64;
-    // b[r][j][p] = Re Σ_k X_rk conj(S_jk) e^{iω_k τ_p}
-    let mut b = vec![0.0; rows * n * pts];
+    // b[r][j][p] = Re Σ_k X_rk conj(S_jk) e^{iω_k τ_p}, stored twice over (length 2P) so that
+    // shifted indices p + d never need a modulo in the inner loops.
+    let span = 2 * pts;
+    let mut b = vec![0.0; rows * n * span];
+    let mut z = vec![Complex64::new(0.0, 0.0); k];
     for (r, &i) in g.rows.iter().enumerate() {
         let x = prob.spec.row(i);
         for j in 0..n {
-            let z: Vec<Complex64> = (0..k).map(|kk| x[kk] * p.s[j * k + kk].conj()).collect();
+            for kk in 0..k {
+                z[kk] = x[kk] * p.s[j * k + kk].conj();
+            }
+            let base = (r * n + j) * span;
             for pidx in 0..pts {
                 let row = &tables.table[pidx * k..(pidx + 1) * k];
                 let mut c = 0.0;
                 for kk in 0..k {
                     c += z[kk].re * row[kk].re - z[kk].im * row[kk].im;
                 }
-                b[(r * n + j) * pts + pidx] = c;
+                b[base + pidx] = c;
+                b[base + pts + pidx] = c;
             }
         }
     }
@@ -220,36 +227,36 @@ fn exhaustive(prob: &Problem, p: &Params, g: &GroupFit, tables: &SearchTables) -
         for d in 0..pts {
             let gi = tables.ginv[d];
             for p0 in 0..pts {
-                let p1 = (p0 + d) % pts;
                 let mut obj = 0.0;
                 for r in 0..rows {
-                    let b0 = b[(r * n) * pts + p0];
-                    let b1 = b[(r * n + 1) * pts + p1];
+                    let b0 = b[(r * n) * span + p0];
+                    let b1 = b[(r * n + 1) * span + p0 + d];
                     obj += gi[0] * b0 * b0 + 2.0 * gi[1] * b0 * b1 + gi[2] * b1 * b1;
                 }
                 if obj > best.0 {
-                    best = (obj, vec![p0, p1]);
+                    best = (obj, vec![p0, (p0 + d) % pts]);
                 }
             }
         }
     } else {
+        let mut obj = vec![0.0; pts];
         for d21 in 0..pts {
             for d31 in 0..pts {
                 let gi = tables.ginv[d21 * pts + d31];
-                for p0 in 0..pts {
-                    let p1 = (p0 + d21) % pts;
-                    let p2 = (p0 + d31) % pts;
-                    let mut obj = 0.0;
-                    for r in 0..rows {
-                        let base = r * n * pts;
-                        let b0 = b[base + p0];
-                        let b1 = b[base + pts + p1];
-                        let b2 = b[base + 2 * pts + p2];
-                        obj += gi[0] * b0 * b0 + gi[3] * b1 * b1 + gi[5] * b2 * b2
+                obj.iter_mut().for_each(|o| *o = 0.0);
+                for r in 0..rows {
+                    let base = r * n * span;
+                    let b0s = &b[base..base + pts];
+                    let b1s = &b[base + span + d21..base + span + d21 + pts];
+                    let b2s = &b[base + 2 * span + d31..base + 2 * span + d31 + pts];
+                    for (((o, b0), b1), b2) in obj.iter_mut().zip(b0s).zip(b1s).zip(b2s) {
+                        *o += gi[0] * b0 * b0 + gi[3] * b1 * b1 + gi[5] * b2 * b2
                             + 2.0 * (gi[1] * b0 * b1 + gi[2] * b0 * b2 + gi[4] * b1 * b2);
                     }
-                    if obj > best.0 {
-                        best = (obj, vec![p0, p1, p2]);
+                }
+                for (p0, o) in obj.iter().enumerate() {
+                    if *o > best.0 {
+                        best = (*o, vec![p0, (p0 + d21) % pts, (p0 + d31) % pts]);
                     }
                 }
             }

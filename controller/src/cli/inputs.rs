@@ -1,0 +1,67 @@
+//! Options and helpers shared by the subcommands that read demonstrations.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::Context;
+use sha2::{Digest, Sha256};
+
+use crate::demo::{load, Demonstration, JointSet, LoadOptions, TposeMode};
+
+/// How to read demonstration files (BVH or CSV).
+#[derive(Debug, Clone, clap::Args)]
+pub struct DemoArgs {
+    /// Joint set and alias table (TOML); default: the paper's 17 joints (config/joints/default.toml).
+    #[arg(long, value_name = "FILE")]
+    pub joints: Option<PathBuf>,
+    /// Common sampling rate of whole clips, Hz.
+    #[arg(long, default_value_t = 120.0, value_name = "HZ")]
+    pub rate: f64,
+    /// Samples per average gait cycle.
+    #[arg(long, default_value_t = 100, value_name = "N")]
+    pub samples: usize,
+    /// T-pose reference frame 0 (cgspeed CMU files): auto-detect, always drop, or keep.
+    #[arg(long, value_enum, default_value_t = Tpose::Auto)]
+    pub tpose: Tpose,
+}
+
+/// T-pose frame handling on the command line.
+#[derive(Debug, Clone, Copy, clap::ValueEnum)]
+pub enum Tpose {
+    /// Drop frame 0 when it is detected as a T-pose.
+    Auto,
+    /// Always drop frame 0.
+    Drop,
+    /// Keep every frame.
+    Keep,
+}
+
+impl DemoArgs {
+    /// The loader options these arguments describe.
+    pub fn load_options(&self) -> anyhow::Result<LoadOptions> {
+        anyhow::ensure!(self.rate.is_finite() && self.rate > 0.0, "--rate: expected a positive number of Hz, found {}", self.rate);
+        anyhow::ensure!(self.samples >= 8, "--samples: expected at least 8 samples per cycle, found {}", self.samples);
+        let joint_set = match &self.joints {
+            Some(p) => JointSet::from_toml_file(p)?,
+            None => JointSet::default_set(),
+        };
+        Ok(LoadOptions {
+            joint_set,
+            rate_hz: self.rate,
+            cycle_samples: self.samples,
+            drop_tpose: match self.tpose {
+                Tpose::Auto => TposeMode::Auto,
+                Tpose::Drop => TposeMode::Drop,
+                Tpose::Keep => TposeMode::Keep,
+            },
+            ..LoadOptions::default()
+        })
+    }
+}
+
+/// Load one demonstration and hash its bytes (SHA-256, hex).
+pub fn load_hashed(path: &Path, opts: &LoadOptions) -> anyhow::Result<(Demonstration, String)> {
+    let bytes = std::fs::read(path).with_context(|| format!("{}: cannot read", path.display()))?;
+    let hash = Sha256::digest(&bytes).iter().map(|b| format!("{b:02x}")).collect();
+    let demo = load(path, opts)?;
+    Ok((demo, hash))
+}

@@ -1,0 +1,270 @@
+//! The learned synergy model as written by `synergait learn` (TOML or JSON, serde).
+//!
+//! Conventions (all stored in the file, so it is self-describing):
+//! - Gait phase `φ` in cycles, `[0, 1)`; one cycle lasts the style's `period_s` seconds.
+//! - Source `j`: `s_j(φ) = Σ_{k=1..K} (re_jk cos 2πkφ − im_jk sin 2πkφ)`, scaled to unit RMS over a
+//!   cycle.
+//! - Channel `i` of style `σ`: `x_i(φ) = m_σi + Σ_j w_σij s_j(φ − δ_ij)` radians, where the delays
+//!   `δ_ij` (cycles, `[−½, ½)`) and the sources are shared by all styles.
+
+use std::path::{Path, PathBuf};
+
+use num_complex::Complex64;
+use serde::{Deserialize, Serialize};
+
+use crate::synergy::anechoic::AnechoicFit;
+
+/// Identifier written into every model file.
+pub const FORMAT: &str = "synergait-model/1";
+
+/// Errors reading or writing a model file.
+#[derive(Debug, thiserror::Error)]
+pub enum ModelError {
+    /// The file could not be read or written.
+    #[error("{path}: {source}")]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// The I/O error.
+        source: std::io::Error,
+    },
+    /// The file is not valid TOML / JSON for a model.
+    #[error("{path}: {message}")]
+    Parse {
+        /// The file.
+        path: PathBuf,
+        /// What the parser said (with line and column where it has them).
+        message: String,
+    },
+    /// The file parsed but its contents are inconsistent.
+    #[error("{path}: field '{field}': {message}")]
+    Invalid {
+        /// The file.
+        path: PathBuf,
+        /// The offending field.
+        field: String,
+        /// What was expected.
+        message: String,
+    },
+}
+
+/// One input demonstration file and its content hash.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct InputFile {
+    /// Style the file was used for.
+    pub style: String,
+    /// Path as given on the command line.
+    pub path: String,
+    /// SHA-256 of the file's bytes, hex.
+    pub sha256: String,
+    /// Whole gait cycles used from this file.
+    pub cycles: usize,
+}
+
+/// One source signal as Fourier coefficients (see the module doc for the convention).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SourceSignal {
+    /// Cosine coefficients of harmonics `1..=K`.
+    pub re: Vec<f64>,
+    /// Sine coefficients (with the sign convention above) of harmonics `1..=K`.
+    pub im: Vec<f64>,
+}
+
+/// Per-style part of the model.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Style {
+    /// Style name (e.g. `neutral`, `happy`, `turn_left`).
+    pub name: String,
+    /// Gait period, seconds per cycle (double step).
+    pub period_s: f64,
+    /// Mean of every channel, radians.
+    pub means: Vec<f64>,
+    /// Mixing weights, one row per channel, one column per source, radians.
+    pub weights: Vec<Vec<f64>>,
+    /// Fit quality of this style's rows: `1 − ‖D − F‖/‖D‖` (mean-removed average cycle).
+    pub quality: f64,
+    /// Where this style's phase 0 lies in its demonstrations' detected cycle, cycles: the style's
+    /// average cycle was rotated by this much to align it with the first style.
+    pub phase_offset_cycles: f64,
+}
+
+/// A learned synergy model.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SynergyModel {
+    /// Always [`FORMAT`].
+    pub format: String,
+    /// Units of channel values.
+    pub units: String,
+    /// Joint names, in channel order (each contributes its channels).
+    pub joints: Vec<String>,
+    /// Channel names (`<joint>.x|y|z` for rotation vectors, or joint names for scalar joints).
+    pub channels: Vec<String>,
+    /// Samples per cycle of the average cycles the model was fitted on.
+    pub samples_per_cycle: usize,
+    /// Whether every style has its own delays (false: delays shared by all styles).
+    pub per_style_delays: bool,
+    /// Shared sources.
+    pub sources: Vec<SourceSignal>,
+    /// Delays `δ_ij`, cycles, one row per channel (per style·channel if `per_style_delays`).
+    pub delays_cycles: Vec<Vec<f64>>,
+    /// Styles.
+    pub styles: Vec<Style>,
+    /// Overall fit quality over all styles' rows.
+    pub quality: f64,
+    /// Demonstrations the model was learned from.
+    pub inputs: Vec<InputFile>,
+}
+
+/// Joint name of a channel name (`l_knee.x` → `l_knee`).
+pub fn joint_of(channel: &str) -> &str {
+    channel.rsplit_once('.').map_or(channel, |(j, axis)| if matches!(axis, "x" | "y" | "z") { j } else { channel })
+}
+
+/// What [`SynergyModel::from_fit`] needs besides the fit.
+pub struct StyleData<'a> {
+    /// Style name.
+    pub name: &'a str,
+    /// Period, seconds.
+    pub period_s: f64,
+    /// Channel means, radians.
+    pub means: &'a [f64],
+    /// Quality of this style's rows.
+    pub quality: f64,
+    /// Phase alignment of this style, cycles (see [`Style::phase_offset_cycles`]).
+    pub phase_offset_cycles: f64,
+}
+
+impl SynergyModel {
+    /// Build a model from a fit over `styles.len()` style blocks of `channels.len()` rows each
+    /// (style-major), converting sources to unit RMS and delays to cycles.
+    pub fn from_fit(fit: &AnechoicFit, channels: &[String], styles: &[StyleData], quality: f64, inputs: Vec<InputFile>) -> SynergyModel {
+        let t = fit.samples as f64;
+        let (n, k) = (fit.n, fit.harmonics);
+        let mut sources = Vec::with_capacity(n);
+        let mut rms = Vec::with_capacity(n);
+        for j in 0..n {
+            let c: Vec<Complex64> = (0..k).map(|kk| fit.sources[(j, kk)] * (2.0 / t)).collect();
+            let r = (c.iter().map(|v| v.norm_sqr()).sum::<f64>() / 2.0).sqrt().max(1e-300);
+            rms.push(r);
+            sources.push(SourceSignal { re: c.iter().map(|v| v.re / r).collect(), im: c.iter().map(|v| v.im / r).collect() });
+        }
+        let nch = channels.len();
+        let styles_out = styles
+            .iter()
+            .enumerate()
+            .map(|(s, sd)| Style {
+                name: sd.name.to_string(),
+                period_s: sd.period_s,
+                means: sd.means.to_vec(),
+                weights: (0..nch).map(|c| (0..n).map(|j| fit.weights[(s * nch + c, j)] * rms[j]).collect()).collect(),
+                quality: sd.quality,
+                phase_offset_cycles: sd.phase_offset_cycles,
+            })
+            .collect();
+        let mut joints: Vec<String> = Vec::new();
+        for c in channels {
+            let j = joint_of(c);
+            if joints.last().map(String::as_str) != Some(j) {
+                joints.push(j.to_string());
+            }
+        }
+        SynergyModel {
+            format: FORMAT.into(),
+            units: "rad".into(),
+            joints,
+            channels: channels.to_vec(),
+            samples_per_cycle: fit.samples,
+            per_style_delays: fit.delays.nrows() != nch,
+            sources,
+            delays_cycles: (0..fit.delays.nrows()).map(|c| (0..n).map(|j| fit.delays[(c, j)] / t).collect()).collect(),
+            styles: styles_out,
+            quality,
+            inputs,
+        }
+    }
+
+    /// Number of sources.
+    pub fn n_sources(&self) -> usize {
+        self.sources.len()
+    }
+
+    /// Source `j` at phase `phi` (cycles).
+    pub fn source(&self, j: usize, phi: f64) -> f64 {
+        let s = &self.sources[j];
+        let mut acc = 0.0;
+        for (k, (re, im)) in s.re.iter().zip(&s.im).enumerate() {
+            let (sn, cs) = (2.0 * std::f64::consts::PI * (k + 1) as f64 * phi).sin_cos();
+            acc += re * cs - im * sn;
+        }
+        acc
+    }
+
+    /// Channel `i` of style index `style` at phase `phi` (cycles), radians.
+    pub fn channel(&self, style: usize, i: usize, phi: f64) -> f64 {
+        let st = &self.styles[style];
+        let drow = if self.per_style_delays { style * self.channels.len() + i } else { i };
+        let mut x = st.means[i];
+        for j in 0..self.n_sources() {
+            x += st.weights[i][j] * self.source(j, phi - self.delays_cycles[drow][j]);
+        }
+        x
+    }
+
+    /// Write as TOML (`.toml`) or JSON (anything else).
+    pub fn save(&self, path: &Path) -> Result<(), ModelError> {
+        let text = if path.extension().and_then(|e| e.to_str()) == Some("toml") {
+            toml::to_string(self).map_err(|e| ModelError::Parse { path: path.into(), message: e.to_string() })?
+        } else {
+            serde_json::to_string_pretty(self).map_err(|e| ModelError::Parse { path: path.into(), message: e.to_string() })?
+        };
+        std::fs::write(path, text).map_err(|source| ModelError::Io { path: path.into(), source })
+    }
+
+    /// Read a model (TOML if the extension is `.toml`, else JSON) and check its consistency.
+    pub fn load(path: &Path) -> Result<SynergyModel, ModelError> {
+        let text = std::fs::read_to_string(path).map_err(|source| ModelError::Io { path: path.into(), source })?;
+        let model: SynergyModel = if path.extension().and_then(|e| e.to_str()) == Some("toml") {
+            toml::from_str(&text).map_err(|e| ModelError::Parse { path: path.into(), message: e.to_string() })?
+        } else {
+            serde_json::from_str(&text).map_err(|e| ModelError::Parse { path: path.into(), message: e.to_string() })?
+        };
+        model.validate(path)?;
+        Ok(model)
+    }
+
+    /// Check shapes and finiteness; errors name the field.
+    pub fn validate(&self, path: &Path) -> Result<(), ModelError> {
+        let bad = |field: &str, message: String| ModelError::Invalid { path: path.into(), field: field.into(), message };
+        if self.format != FORMAT {
+            return Err(bad("format", format!("expected \"{FORMAT}\", found \"{}\"", self.format)));
+        }
+        let (nch, n) = (self.channels.len(), self.sources.len());
+        if n == 0 {
+            return Err(bad("sources", "expected at least one source".into()));
+        }
+        for (j, s) in self.sources.iter().enumerate() {
+            if s.re.len() != s.im.len() || s.re.iter().chain(&s.im).any(|v| !v.is_finite()) {
+                return Err(bad(&format!("sources[{j}]"), "expected equal-length finite re/im arrays".into()));
+            }
+        }
+        let drows = if self.per_style_delays { nch * self.styles.len() } else { nch };
+        if self.delays_cycles.len() != drows || self.delays_cycles.iter().any(|r| r.len() != n || r.iter().any(|v| !v.is_finite())) {
+            return Err(bad("delays_cycles", format!("expected {drows} rows of {n} finite numbers")));
+        }
+        if self.styles.is_empty() {
+            return Err(bad("styles", "expected at least one style".into()));
+        }
+        for (s, st) in self.styles.iter().enumerate() {
+            if !(st.period_s.is_finite() && st.period_s > 0.0) {
+                return Err(bad(&format!("styles[{s}].period_s"), format!("expected a positive number of seconds, found {}", st.period_s)));
+            }
+            if st.means.len() != nch || st.means.iter().any(|v| !v.is_finite()) {
+                return Err(bad(&format!("styles[{s}].means"), format!("expected {nch} finite numbers")));
+            }
+            if st.weights.len() != nch || st.weights.iter().any(|r| r.len() != n || r.iter().any(|v| !v.is_finite())) {
+                return Err(bad(&format!("styles[{s}].weights"), format!("expected {nch} rows of {n} finite numbers")));
+            }
+        }
+        Ok(())
+    }
+}
