@@ -92,6 +92,9 @@ pub enum SimError {
     /// Physics and control periods do not fit together.
     #[error("rates: {0}")]
     Rates(String),
+    /// The scene does not fit the request (no robot, or more than one for a [`crate::Harness`]).
+    #[error("scene: {0}")]
+    Scene(String),
     /// A robot index past the number of robots in the scene.
     #[error("no robot {index}: the scene has {count}")]
     NoSuchRobot {

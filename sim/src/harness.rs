@@ -67,7 +67,7 @@ impl World {
     pub fn new(cfg: &SceneConfig) -> Result<Self> {
         let substeps = cfg.substeps()?;
         if cfg.robots.is_empty() {
-            return Err(SimError::Rates("the scene has no robot".into()));
+            return Err(SimError::Scene("the scene has no robot".into()));
         }
         let mjcf = scene_mjcf(cfg);
         let robots_list = || {
@@ -540,7 +540,7 @@ impl Harness {
     /// A harness for the one robot of `cfg` (errors if the scene has more than one robot).
     pub fn new(cfg: &SceneConfig) -> Result<Self> {
         if cfg.robots.len() != 1 {
-            return Err(SimError::Rates(format!(
+            return Err(SimError::Scene(format!(
                 "Harness drives exactly one robot; the scene has {} (use World for more)",
                 cfg.robots.len()
             )));

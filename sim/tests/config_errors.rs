@@ -106,3 +106,11 @@ fn bus_rejects_bad_input_without_panicking() {
     let mut world = World::new(&SceneConfig::single(common::own_op3())).unwrap();
     assert!(matches!(world.bus(1), Err(SimError::NoSuchRobot { index: 1, count: 1 })));
 }
+
+#[test]
+fn harness_needs_exactly_one_robot() {
+    let err = Harness::new(&SceneConfig::grid(common::own_op3(), 2, 1.0)).unwrap_err();
+    assert!(matches!(err, SimError::Scene(_)), "{err:?}");
+    let err = World::new(&SceneConfig::grid(common::own_op3(), 0, 1.0)).unwrap_err();
+    assert!(matches!(err, SimError::Scene(_)), "{err:?}");
+}

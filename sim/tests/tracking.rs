@@ -112,3 +112,31 @@ fn tick_on_read_clock_runs_lockstep_through_the_trait() {
     }
     assert!((s[k].position - (start + 0.3)).abs() < 0.03, "{}", s[k].position);
 }
+
+/// The Menagerie actuator order (head_pan first) is not the bus order (Dynamixel IDs): bus joint 0
+/// must drive the MJCF joint `r_sho_pitch`, and nothing else.
+#[test]
+fn menagerie_bus_order_maps_by_name() {
+    use mujoco_rs::prelude::MjtObjBase;
+    let Some(robot) = common::menagerie_op3("menagerie_bus_order_maps_by_name") else { return };
+    let mut h = Harness::from_robot(robot).unwrap();
+    assert_eq!(h.joint_names()[0], "r_sho_pitch");
+    assert_eq!(h.joint_names()[18], "head_pan");
+    let m = h.world().model();
+    let act0 = m.id_to_name(MjtObjBase::mjOBJ_ACTUATOR, 0).unwrap().to_string();
+    assert_eq!(act0, "r0/head_pan_act", "Menagerie's first actuator");
+    let qadr = |name: &str| {
+        let j = m.name_to_id(MjtObjBase::mjOBJ_JOINT, name).unwrap();
+        m.jnt_qposadr()[j] as usize
+    };
+    let (sho, pan) = (qadr("r0/r_sho_pitch"), qadr("r0/head_pan"));
+    let mut cmd: Vec<JointCommand> = h.stand_pose().iter().map(|&p| JointCommand { position: p }).collect();
+    cmd[0].position += 0.5;
+    h.write_targets(&cmd).unwrap();
+    for _ in 0..125 {
+        h.tick();
+    }
+    let q = h.world().data().qpos();
+    assert!((q[sho] - 0.5).abs() < 0.05, "r_sho_pitch at {}", q[sho]);
+    assert!(q[pan].abs() < 0.01, "head_pan untouched: {}", q[pan]);
+}
