@@ -12,6 +12,7 @@
 //! - [`tools`]: the operations behind `synergait bus …` (scan, read, write, torque, pose).
 
 pub mod bus;
+pub mod can;
 pub mod config;
 pub mod dynamixel;
 pub mod emulator;
