@@ -5,6 +5,10 @@
 //! `i` (bodies, joints, actuators, sensors, sites) gets the prefix `r{i}/`. The robot file may be a
 //! scene of its own (e.g. Menagerie's `scene_lite.xml`): only the root body's subtree and the
 //! elements referring to it are taken. World frame: Z up, floor plane at z = 0.
+//!
+//! The scene's `<option>` (time step = `physics_dt`, integrator) applies; `<option>`, lights and
+//! floors inside the robot files are not used. Robots of the project model do not collide with
+//! each other (contype/conaffinity), only with the floor.
 
 use std::fmt::Write as _;
 
