@@ -43,9 +43,19 @@ fn torque_off_collapses_and_safe_state_holds() {
     let mut h = Harness::from_robot(common::own_op3()).unwrap();
     let z0 = h.base_state().height();
     h.set_torque(false).unwrap();
+    let mut max_w = 0.0f64;
     for _ in 0..250 {
         h.tick();
+        // While it falls: the gyro (IMU frame) rotated to world equals the ground-truth angular
+        // velocity (IMU at the torso origin).
+        let (imu, base) = (h.imu(), h.base_state());
+        let w = synergait_sim::sensors::rotate(&imu.quat, &imu.gyro);
+        for k in 0..3 {
+            assert!((w[k] - base.angular_velocity[k]).abs() < 1e-6, "{w:?} vs {:?}", base.angular_velocity);
+        }
+        max_w = max_w.max(w.iter().map(|x| x.abs()).fold(0.0, f64::max));
     }
+    assert!(max_w > 0.1, "the collapse rotates the torso ({max_w} rad/s)");
     let z_off = h.base_state().height();
     assert!(z_off < z0 - 0.05, "without torque the robot sinks: {z0} -> {z_off}");
 

@@ -47,6 +47,10 @@ fn stand_for_10s(robot: RobotConfig) {
     assert!(imu.tilt() < MAX_TILT);
     assert!((imu.accel[2] - 9.81).abs() < 0.5, "{name}: accel z {:?}", imu.accel);
     assert!(imu.gyro.iter().all(|w| w.abs() < 0.05), "{name}: gyro {:?}", imu.gyro);
+    // Both models put the IMU at the torso frame origin: IMU orientation = ground-truth base
+    // orientation (same sign convention, w first).
+    let dot: f64 = imu.quat.iter().zip(&b.quat).map(|(x, y)| x * y).sum();
+    assert!(dot.abs() > 1.0 - 1e-9, "{name}: imu quat {:?} vs base {:?}", imu.quat, b.quat);
 }
 
 #[test]
