@@ -42,6 +42,17 @@ fn stand_for_10s(robot: RobotConfig) {
     let mg = h.world().total_mass() * 9.81;
     assert!(f.left.in_contact && f.right.in_contact, "{name}: both feet on the ground");
     assert!((fz - mg).abs() < 0.1 * mg, "{name}: feet carry {fz:.2} N, weight {mg:.2} N");
+    for (side, foot) in [("left", f.left), ("right", f.right)] {
+        let share = foot.force[2] / fz;
+        assert!((0.3..0.7).contains(&share), "{name}: {side} foot carries {:.0} %", share * 100.0);
+    }
+    // Knees hold the weight with a torque inside the servo limit.
+    h.read_states(&mut states).unwrap();
+    for knee in ["l_knee", "r_knee"] {
+        let i = h.joint_names().iter().position(|n| n == knee).unwrap();
+        let e = states[i].effort;
+        assert!(e.abs() > 0.05 && e.abs() < 5.0, "{name}: {knee} effort {e} N·m");
+    }
     // IMU: upright, at rest.
     let imu = h.imu();
     assert!(imu.tilt() < MAX_TILT);
@@ -78,4 +89,20 @@ fn models_differ_but_weigh_the_same() {
     assert_eq!((mb.nq, mb.nv, mb.nu), (27, 26, 20));
     assert!((a.world().total_mass() - 3.1475).abs() < 0.01, "{}", a.world().total_mass());
     assert!((b.world().total_mass() - 3.1475).abs() < 0.01, "{}", b.world().total_mass());
+}
+
+/// The servo torque limit is real: with 0.2 N·m per servo the crouched robot cannot hold itself.
+#[test]
+fn weak_servos_cannot_stand() {
+    let mut robot = common::own_op3();
+    robot.servo.torque_limit = Some(0.2);
+    let mut h = Harness::from_robot(robot).unwrap();
+    let pose: Vec<JointCommand> = h.stand_pose().iter().map(|&p| JointCommand { position: p }).collect();
+    let z0 = h.base_state().height();
+    for _ in 0..250 {
+        h.write_targets(&pose).unwrap();
+        h.tick();
+    }
+    let z = h.base_state().height();
+    assert!(z < z0 - 0.03, "with 0.2 N·m servos the robot sinks: {z0} -> {z}");
 }
