@@ -114,3 +114,23 @@ fn harness_needs_exactly_one_robot() {
     let err = World::new(&SceneConfig::grid(common::own_op3(), 0, 1.0)).unwrap_err();
     assert!(matches!(err, SimError::Scene(_)), "{err:?}");
 }
+
+#[test]
+fn broken_mjcf_and_missing_root_body_are_load_errors() {
+    let dir = tempfile::tempdir().unwrap();
+    let xml = dir.path().join("broken.xml");
+    std::fs::write(&xml, "<mujoco><worldbody><body name=\"a\"><geom size=\"0.1\"/></worldbody>").unwrap();
+    let (_d, path) = variant("broken-mjcf.toml", |t| {
+        let start = t.find("mjcf = \"/").unwrap();
+        let end = start + t[start..].find('\n').unwrap();
+        format!("{}mjcf = {:?}{}", &t[..start], xml.display().to_string(), &t[end..])
+    });
+    let err = Harness::from_robot(RobotConfig::load(&path).unwrap()).unwrap_err();
+    assert!(matches!(err, SimError::Load { .. }), "{err:?}");
+    assert!(err.to_string().contains("broken-mjcf.toml"), "{err}");
+
+    let (_d, path) = variant("bad-root.toml", |t| t.replace("root_body = \"body_link\"", "root_body = \"torso_link\""));
+    let err = Harness::from_robot(RobotConfig::load(&path).unwrap()).unwrap_err();
+    let msg = err.to_string();
+    assert!(msg.contains("bad-root.toml") && msg.contains("torso_link"), "{msg}");
+}
