@@ -96,3 +96,64 @@ fn budget_table_covers_one_to_four_mbps() {
         assert!(s.contains(r), "{s}");
     }
 }
+
+const ROBOT: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../config/robots/op3-dynamixel.toml");
+
+#[test]
+fn run_holds_then_shuts_down_with_torque_off() {
+    let emu = emulate(&[]);
+    let out = Command::new(BIN)
+        .args(["bus", "run", "--robot", ROBOT, "--seconds", "0.3", "--port", &emu.port])
+        .output()
+        .unwrap();
+    let (so, se) = (String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
+    assert!(out.status.success(), "{so}\n{se}");
+    assert!(se.contains("running: 20 servos"), "{se}");
+    assert!(so.contains("ended_by time limit") && so.contains("fast_sync_read true"), "{so}");
+    let cycles: u64 = so.split_whitespace().nth(1).unwrap().parse().unwrap();
+    assert!(cycles > 0);
+    // The configured shutdown (torque_off) ran.
+    assert_eq!(bus(&emu.port, &["read", "1", "64"]).1.trim(), "0");
+}
+
+#[test]
+fn ctrl_c_runs_the_configured_shutdown() {
+    let emu = emulate(&[]);
+    let mut child = Command::new(BIN)
+        .args(["bus", "run", "--robot", ROBOT, "--port", &emu.port])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut err = BufReader::new(child.stderr.take().unwrap());
+    let mut line = String::new();
+    while !line.contains("running:") {
+        line.clear();
+        assert!(err.read_line(&mut line).unwrap() > 0, "bus run ended early");
+    }
+    assert_eq!(bus_torque(&emu.port), "1");
+    let ok = Command::new("kill").args(["-INT", &child.id().to_string()]).status().unwrap();
+    assert!(ok.success());
+    let out = child.wait_with_output().unwrap();
+    assert!(out.status.success());
+    assert!(String::from_utf8_lossy(&out.stdout).contains("ended_by Ctrl-C"));
+    assert_eq!(bus_torque(&emu.port), "0");
+}
+
+fn bus_torque(port: &str) -> String {
+    bus(port, &["read", "20", "64"]).1.trim().to_string()
+}
+
+#[test]
+fn run_reports_a_servo_fault_and_fails() {
+    // Servo 9 overloads 0.3 s into the emulation: the OP3 policy is torque_off.
+    let emu = emulate(&["--hw-error", "9@0.3:overload"]);
+    let out = Command::new(BIN)
+        .args(["bus", "run", "--robot", ROBOT, "--seconds", "5", "--port", &emu.port])
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    let se = String::from_utf8_lossy(&out.stderr);
+    assert!(se.contains("servo 9") && se.contains("overload"), "{se}");
+    assert_eq!(bus(&emu.port, &["read", "1", "64"]).1.trim(), "0");
+}

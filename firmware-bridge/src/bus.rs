@@ -21,7 +21,7 @@ pub enum BusError {
         detail: String,
     },
     /// A servo reported a hardware error (overload, overheating, ...).
-    #[error("servo {id} reports hardware error 0x{flags:02x}")]
+    #[error("servo {id} reports hardware error 0x{flags:02x} ({}); reboot it to clear", crate::dynamixel::control_table::hw_error::describe(*flags))]
     Hardware {
         /// Servo ID on the bus.
         id: u8,

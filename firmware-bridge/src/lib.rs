@@ -11,6 +11,8 @@
 //! - [`fault`]: fault events, health counters, Ctrl-C handling.
 //! - [`tools`]: the operations behind `synergait bus …` (scan, read, write, torque, pose).
 
+#![warn(missing_docs)]
+
 pub mod bus;
 pub mod can;
 pub mod config;

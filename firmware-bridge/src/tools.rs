@@ -143,3 +143,87 @@ pub fn pose(bus: &mut Link, cfg: &RobotConfig) -> Vec<JointPose> {
         })
         .collect()
 }
+
+/// What `synergait bus run` commands after the start-up ramp.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum RunTarget {
+    /// Hold the pose read at start-up.
+    Present,
+    /// Ramp to 0 rad on every joint.
+    Zero,
+}
+
+/// Result of [`run_loop`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct RunSummary {
+    /// Control cycles completed.
+    pub cycles: u64,
+    /// Health at the end.
+    pub health: crate::fault::BusHealth,
+    /// Why the loop ended.
+    pub ended_by: String,
+}
+
+/// Run the real control-loop path: open (budget check), start (scan, configure, torque on, ramp),
+/// then cycle at `bus.control_period_s` until `should_stop()` (Ctrl-C), `seconds` elapsed, or a
+/// fault; then the configured shutdown. Progress lines go to `log`.
+pub fn run_loop(
+    cfg: RobotConfig,
+    port: &str,
+    target: RunTarget,
+    seconds: Option<f64>,
+    should_stop: &dyn Fn() -> bool,
+    log: &mut dyn std::io::Write,
+) -> Result<RunSummary, BusError> {
+    use crate::bus::{JointCommand, JointState, ServoBus};
+    let period = Duration::from_secs_f64(cfg.bus.control_period_s);
+    let mut bus = crate::dynamixel::DynamixelBus::open_port(cfg, port)?;
+    for w in &bus.open_report().warnings {
+        let _ = writeln!(log, "warning: {w}");
+    }
+    let found = bus.start()?;
+    let n = bus.joint_names().len();
+    let mut out = vec![JointState::default(); n];
+    bus.read_states(&mut out)?;
+    let targets: Vec<JointCommand> = out
+        .iter()
+        .map(|s| JointCommand { position: if target == RunTarget::Zero { 0.0 } else { s.position } })
+        .collect();
+    let _ = writeln!(
+        log,
+        "running: {} servos on {port}, {:.1} ms cycle, {:.3} ms wire time; Ctrl-C to stop",
+        found.len(),
+        period.as_secs_f64() * 1e3,
+        bus.open_report().wire_time_s * 1e3
+    );
+    let _ = log.flush();
+    let start = Instant::now();
+    let mut next = Instant::now();
+    let mut cycles = 0u64;
+    let ended_by = loop {
+        if should_stop() {
+            break "Ctrl-C".to_string();
+        }
+        if seconds.is_some_and(|s| start.elapsed().as_secs_f64() >= s) {
+            break "time limit".to_string();
+        }
+        if let Err(e) = bus.write_targets(&targets).and_then(|()| bus.read_states(&mut out)) {
+            break format!("fault: {e}");
+        }
+        cycles += 1;
+        next += period;
+        let now = Instant::now();
+        if next > now {
+            std::thread::sleep(next - now);
+        } else {
+            next = now;
+        }
+    };
+    let shutdown = bus.shutdown();
+    let health = bus.health();
+    let _ = writeln!(log, "stopped after {cycles} cycles ({ended_by}); shutdown: {}", match &shutdown {
+        Ok(()) => "done".to_string(),
+        Err(e) => format!("failed: {e}"),
+    });
+    Ok(RunSummary { cycles, health, ended_by })
+}

@@ -80,14 +80,22 @@ fn start_configures_and_holds_without_a_jump() {
 }
 
 #[test]
-fn model_mismatch_is_refused_naming_the_field() {
+fn wrong_model_is_refused_naming_the_field() {
     let emu = emulator(ChainOptions::default());
-    emu.chain().servo_mut(7).unwrap().factory_reset(0xFF); // still 1020: change the table instead
-    let mut cfg = op3();
-    cfg.joint.truncate(3);
-    let mut bus = open(cfg, &emu);
-    // Servo 2 replaced by something that does not answer: remove it from the chain.
+    emu.chain().servo_mut(7).unwrap().set_model_number(1030); // an XM430-W210
+    let mut bus = open(op3(), &emu);
+    let e = bus.start().unwrap_err().to_string();
+    assert!(e.contains("servo 7") && e.contains("1030") && e.contains("joint[6].model") && e.contains("op3-dynamixel.toml"), "{e}");
+    // Nothing was torqued on.
+    emu.settle();
+    assert!((1..=20u8).all(|id| !emu.chain().servo(id).unwrap().torque_on()));
+}
+
+#[test]
+fn missing_servo_is_refused_naming_the_field() {
+    let emu = emulator(ChainOptions::default());
     emu.chain().servo_mut(2).unwrap().silent = true;
+    let mut bus = open(op3(), &emu);
     let e = bus.start().unwrap_err().to_string();
     assert!(e.contains("servo 2") && e.contains("joint[1].id") && e.contains("op3-dynamixel.toml"), "{e}");
 }
@@ -384,4 +392,16 @@ fn wrong_slice_lengths_are_errors_not_panics() {
     assert!(matches!(bus.write_targets(&cmds(&[0.0; 3])), Err(BusError::Length { expected: 20, got: 3 })));
     let mut out = vec![JointState::default(); 2];
     assert!(matches!(bus.read_states(&mut out), Err(BusError::Length { .. })));
+}
+
+#[test]
+fn start_refuses_a_servo_with_a_hardware_error() {
+    let emu = emulator(ChainOptions::default());
+    emu.chain().servo_mut(11).unwrap().raise_hardware_error(hw_error::OVERHEATING);
+    let mut bus = open(op3(), &emu);
+    let e = bus.start().unwrap_err();
+    assert!(matches!(e, BusError::Hardware { id: 11, flags: 0x04 }), "{e}");
+    assert!(e.to_string().contains("overheating"));
+    emu.settle();
+    assert!((1..=20u8).all(|id| !emu.chain().servo(id).unwrap().torque_on()));
 }

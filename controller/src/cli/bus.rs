@@ -13,12 +13,14 @@ use firmware_bridge::RobotConfig;
 #[derive(Debug, clap::Args)]
 #[command(after_help = "Examples:\n  synergait bus scan --json\n  synergait bus read 7 132        # Present Position of servo 7\n  synergait bus write 7 65 1      # LED on\n  synergait bus torque off\n  synergait bus pose --robot config/robots/op3-dynamixel.toml")]
 pub struct BusArgs {
-    /// Serial device: a U2D2 is usually /dev/ttyUSB0, an OpenCR /dev/ttyACM0.
-    #[arg(long, global = true, default_value = DEFAULT_PORT, value_name = "PORT")]
-    pub port: String,
-    /// Baud rate in bits/s (OP3: 2000000; factory default of X servos: 57600).
-    #[arg(long, global = true, default_value_t = DEFAULT_BAUD, value_name = "BAUD")]
-    pub baud: u32,
+    /// Serial device: a U2D2 is usually /dev/ttyUSB0, an OpenCR /dev/ttyACM0
+    /// [default: /dev/ttyUSB0; for `pose` and `run`: the robot config's bus.port].
+    #[arg(long, global = true, value_name = "PORT")]
+    pub port: Option<String>,
+    /// Baud rate in bits/s (OP3: 2000000; factory default of X servos: 57600)
+    /// [default: 2000000; for `pose` and `run`: the robot config's bus.baud].
+    #[arg(long, global = true, value_name = "BAUD")]
+    pub baud: Option<u32>,
     /// The bus command.
     #[command(subcommand)]
     pub command: BusCommand,
@@ -71,6 +73,20 @@ pub enum BusCommand {
         #[arg(long)]
         json: bool,
     },
+    /// Run the real control path: scan, check models, configure, torque on, ramp, then hold the
+    /// present pose (or ramp to zero) every control period until Ctrl-C or --seconds; then the
+    /// configured shutdown (torque off or hold).
+    Run {
+        /// Robot config (joint map, bus and fault settings).
+        #[arg(long, default_value = "config/robots/op3-dynamixel.toml", value_name = "TOML")]
+        robot: PathBuf,
+        /// Stop after this many seconds.
+        #[arg(long, value_name = "SECONDS")]
+        seconds: Option<f64>,
+        /// Ramp every joint to 0 rad instead of holding the present pose.
+        #[arg(long)]
+        to_zero: bool,
+    },
     /// Print the bus-budget table (wire time per cycle at 1, 2, 3 and 4 Mbps).
     Budget {
         /// Servos on the bus.
@@ -85,8 +101,15 @@ pub enum BusCommand {
     },
 }
 
-fn open(args: &BusArgs) -> anyhow::Result<firmware_bridge::dynamixel::fast_sync_read::Link> {
-    tools::open_raw(&args.port, args.baud).with_context(|| {
+fn port_baud(args: &BusArgs, cfg: Option<&RobotConfig>) -> (String, u32) {
+    let port = args.port.clone().or_else(|| cfg.map(|c| c.bus.port.clone())).unwrap_or_else(|| DEFAULT_PORT.to_string());
+    let baud = args.baud.or_else(|| cfg.map(|c| c.bus.baud)).unwrap_or(DEFAULT_BAUD);
+    (port, baud)
+}
+
+fn open(args: &BusArgs, cfg: Option<&RobotConfig>) -> anyhow::Result<firmware_bridge::dynamixel::fast_sync_read::Link> {
+    let (port, baud) = port_baud(args, cfg);
+    tools::open_raw(&port, baud).with_context(|| {
         let ports = tools::list_ports();
         if ports.is_empty() {
             "no serial ports found: is the U2D2/OpenCR plugged in?".to_string()
@@ -100,12 +123,13 @@ fn open(args: &BusArgs) -> anyhow::Result<firmware_bridge::dynamixel::fast_sync_
 pub fn run(args: BusArgs) -> anyhow::Result<()> {
     match &args.command {
         BusCommand::Scan { json } => {
-            let mut link = open(&args)?;
-            let found = tools::broadcast_scan(&mut link, args.baud)?;
+            let mut link = open(&args, None)?;
+            let (port, baud) = port_baud(&args, None);
+            let found = tools::broadcast_scan(&mut link, baud)?;
             if *json {
                 println!("{}", serde_json::to_string(&found)?);
             } else if found.is_empty() {
-                println!("no servo answered on {} at {} baud", args.port, args.baud);
+                println!("no servo answered on {port} at {baud} baud");
             } else {
                 println!("{:>4}  {:>6}  {:>8}", "id", "model", "firmware");
                 for d in &found {
@@ -114,7 +138,7 @@ pub fn run(args: BusArgs) -> anyhow::Result<()> {
             }
         }
         BusCommand::Read { id, address, len } => {
-            let mut link = open(&args)?;
+            let mut link = open(&args, None)?;
             let n = len.unwrap_or_else(|| tools::item_size(*address));
             let (data, err) = tools::read_register(&mut link, *id, *address, n)?;
             if err & 0x7F != 0 {
@@ -134,7 +158,7 @@ pub fn run(args: BusArgs) -> anyhow::Result<()> {
             println!("{v}{alert}");
         }
         BusCommand::Write { id, address, value, len } => {
-            let mut link = open(&args)?;
+            let mut link = open(&args, None)?;
             let n = usize::from(len.unwrap_or_else(|| tools::item_size(*address)));
             if !(1..=4).contains(&n) {
                 bail!("--len must be 1, 2 or 4");
@@ -146,12 +170,12 @@ pub fn run(args: BusArgs) -> anyhow::Result<()> {
             }
         }
         BusCommand::Torque { state } => {
-            let mut link = open(&args)?;
+            let mut link = open(&args, None)?;
             tools::torque_all(&mut link, state == "on")?;
         }
         BusCommand::Pose { robot, json } => {
             let cfg = RobotConfig::load(robot)?;
-            let mut link = open(&args)?;
+            let mut link = open(&args, Some(&cfg))?;
             let pose = tools::pose(&mut link, &cfg);
             if *json {
                 println!("{}", serde_json::to_string(&pose)?);
@@ -162,6 +186,23 @@ pub fn run(args: BusArgs) -> anyhow::Result<()> {
                         None => println!("{:<12} {:>3}  (no answer)", p.name, p.id),
                     }
                 }
+            }
+        }
+        BusCommand::Run { robot, seconds, to_zero } => {
+            let mut cfg = RobotConfig::load(robot)?;
+            let (port, baud) = port_baud(&args, Some(&cfg));
+            cfg.bus.baud = baud;
+            firmware_bridge::fault::install_stop_handler();
+            let target = if *to_zero { tools::RunTarget::Zero } else { tools::RunTarget::Present };
+            let mut stderr = std::io::stderr();
+            let s = tools::run_loop(cfg, &port, target, *seconds, &firmware_bridge::fault::stop_requested, &mut stderr)?;
+            let h = s.health;
+            println!(
+                "cycles {}  mode {:?}  crc_errors {}  missed_replies {}  alerts {}  fast_sync_read {}  ended_by {}",
+                s.cycles, h.mode, h.crc_errors, h.missed_replies, h.alerts, h.fast_sync_read, s.ended_by
+            );
+            if s.ended_by.starts_with("fault") {
+                bail!("{}", s.ended_by);
             }
         }
         BusCommand::Budget { servos, return_delay_us, period_ms } => {

@@ -272,6 +272,15 @@ impl DynamixelBus {
         if let Some(i) = self.slots.iter().position(|s| !s.seen) {
             return Err(BusError::Timeout { id: self.slots[i].id, detail: "reading the present pose at start-up".into() });
         }
+        // A servo that already has a hardware error cannot be torqued on: say so before starting.
+        for i in 0..self.slots.len() {
+            if self.slots[i].error & status_error::ALERT != 0 {
+                let id = self.slots[i].id;
+                let mut b = [0u8; 4];
+                self.read_register(id, addr::HARDWARE_ERROR_STATUS, 1, &mut b)?;
+                return Err(BusError::Hardware { id, flags: b[0] });
+            }
+        }
         // Goal = present, then torque on: nothing moves.
         self.goal_ticks.copy_from_slice(&self.present_ticks);
         self.send_goals()?;

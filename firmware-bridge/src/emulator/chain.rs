@@ -172,26 +172,26 @@ impl Chain {
         self.now_s += dt.max(0.0);
         let now = self.now_s;
         for k in 0..self.opts.faults.len() {
-            if self.fired[k] {
+            let f = self.opts.faults[k];
+            let at = match f {
+                ScheduledFault::Silent { at_s, .. } | ScheduledFault::HardwareError { at_s, .. } | ScheduledFault::Disconnect { at_s } => at_s,
+            };
+            if self.fired[k] || now < at {
                 continue;
             }
-            let f = self.opts.faults[k];
-            let (at, apply): (f64, Box<dyn Fn(&mut Chain)>) = match f {
-                ScheduledFault::Silent { id, at_s } => (at_s, Box::new(move |c: &mut Chain| {
-                    if let Some(s) = c.servo_mut(id) {
+            self.fired[k] = true;
+            match f {
+                ScheduledFault::Silent { id, .. } => {
+                    if let Some(s) = self.servo_mut(id) {
                         s.silent = true;
                     }
-                })),
-                ScheduledFault::HardwareError { id, at_s, flags } => (at_s, Box::new(move |c: &mut Chain| {
-                    if let Some(s) = c.servo_mut(id) {
+                }
+                ScheduledFault::HardwareError { id, flags, .. } => {
+                    if let Some(s) = self.servo_mut(id) {
                         s.raise_hardware_error(flags);
                     }
-                })),
-                ScheduledFault::Disconnect { at_s } => (at_s, Box::new(|c: &mut Chain| c.disconnected = true)),
-            };
-            if now >= at {
-                self.fired[k] = true;
-                apply(self);
+                }
+                ScheduledFault::Disconnect { .. } => self.disconnected = true,
             }
         }
         for s in &mut self.servos {
@@ -213,7 +213,7 @@ impl Chain {
         self.finish_reply(out, start);
     }
 
-    fn finish_reply(&mut self, out: &mut Vec<u8>, start: usize) {
+    fn finish_reply(&mut self, out: &mut [u8], start: usize) {
         self.stats.replies += 1;
         if self.opts.corrupt_rate > 0.0 && self.rand01() < self.opts.corrupt_rate {
             let n = out.len() - start;
@@ -256,6 +256,8 @@ impl Chain {
         }
     }
 
+    // `%` instead of is_multiple_of: the workspace's rust-version is 1.85.
+    #[allow(clippy::manual_is_multiple_of)]
     fn handle_packet(&mut self, pk: Packet<'_>, out: &mut Vec<u8>) {
         let now = self.now_s;
         let bcast = pk.id == p::BROADCAST_ID;

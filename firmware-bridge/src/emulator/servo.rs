@@ -65,6 +65,11 @@ impl Servo {
         set_le(&mut self.table, a, size, v);
     }
 
+    /// Fault injection / test setup: pretend to be another model (Model Number is read-only on the wire).
+    pub fn set_model_number(&mut self, model: u16) {
+        self.set(addr::MODEL_NUMBER, 2, i64::from(model));
+    }
+
     /// Torque Enable.
     pub fn torque_on(&self) -> bool {
         self.table[usize::from(addr::TORQUE_ENABLE)] != 0
