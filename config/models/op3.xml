@@ -16,10 +16,11 @@
   (≈ 4.8 rad/s no-load) and bus latency are applied by the harness (config/sim/op3.toml), since
   MJCF has no velocity limit for position actuators.
 
-  Joint limits: mechanical ranges of this model (the real robot's software limits are ±0.9π on
-  every joint; the narrower ranges here keep links from passing through each other, since
-  self-collision is disabled). Positive directions follow the joint axes below (left/right mirrored
-  as on the real robot).
+  Joint limits: ranges estimated for this model (the shared data has none: Menagerie's MJCF sets
+  no ranges); they are one-sided where the real joint is (knees) and keep links from passing
+  through each other, since self-collision is disabled. To be checked against ROBOTIS' OP3 joint
+  limits. Positive directions follow the joint axes below (left/right mirrored as on the real
+  robot).
 
   Sensors: IMU at the torso site `imu` (framequat: world-frame orientation; gyro: rad/s and
   accelerometer: m/s², both in the IMU frame = torso frame), and a touch sensor (normal force, N)
