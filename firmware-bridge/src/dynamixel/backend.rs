@@ -144,8 +144,10 @@ impl DynamixelBus {
         &self.cfg
     }
 
+    /// Reply timeout for single transfers outside the control cycle (start-up, fault handling):
+    /// wire time plus the larger of the configured margin and 20 ms.
     fn timeout(&self, params: usize) -> Duration {
-        budget::reply_time(params, self.cfg.bus.baud) + Duration::from_secs_f64(self.cfg.bus.reply_margin_s.max(0.001))
+        budget::reply_time(params, self.cfg.bus.baud) + Duration::from_secs_f64(self.cfg.bus.reply_margin_s.max(0.02))
     }
 
     fn group_timeout(&self) -> Duration {
