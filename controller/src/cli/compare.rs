@@ -148,7 +148,7 @@ pub fn compare(a: &CompareArgs) -> anyhow::Result<CompareReport> {
             col += dm.clip.frames();
         }
         let (d, _) = remove_row_means(&raw);
-        let k = a.harmonics.unwrap_or_else(|| (10.0 * frames as f64 / first.rate_hz).round() as usize).clamp(1, max_harmonics(frames).max(1));
+        let k = a.harmonics.unwrap_or_else(|| (10.0_f64 * frames as f64 / first.rate_hz).round() as usize).clamp(1, max_harmonics(frames).max(1));
         let spec = Spectrum::from_matrix(&d, k);
         let pb = progress_bar((a.max_sources * 4) as u64, quiet);
         let fits = fit_curve(&spec, &Groups::independent(d.nrows()), a.max_sources, &anechoic_opts, &mut |p| {

@@ -2,7 +2,10 @@
 
 use clap::{Parser, Subcommand};
 
+pub mod bus;
 pub mod compare;
+pub mod emulate;
+pub mod inputs;
 pub mod learn;
 
 /// synergait: humanoid gaits learned from demonstrations, generated online by coupled oscillators.
@@ -19,8 +22,12 @@ pub struct Cli {
 pub enum Command {
     /// Quality table of PCA, ICA and the anechoic mixture at 1..N sources on the same data.
     Compare(compare::CompareArgs),
-    /// Learn a synergy model (shared sources and delays, per-style weights and means).
+    /// Learn a synergy model (shared sources; per-style weights, means, periods and delays).
     Learn(learn::LearnArgs),
+    /// Talk to a Dynamixel bus: scan, read/write a register, torque on/off, present pose.
+    Bus(bus::BusArgs),
+    /// Emulate a chain of XM430-W350 servos on a pseudo-terminal (prints `PORT /dev/pts/N`).
+    Emulate(emulate::EmulateArgs),
 }
 
 /// Run a parsed command line.
@@ -28,5 +35,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
         Command::Compare(a) => compare::run(a),
         Command::Learn(a) => learn::run(a),
+        Command::Bus(a) => bus::run(a),
+        Command::Emulate(a) => emulate::run(a),
     }
 }

@@ -220,10 +220,12 @@ struct Run {
     rng: StdRng,
 }
 
-/// Continue `run` until it converges or reaches `until` iterations.
-fn iterate(prob: &Problem, run: &mut Run, until: usize, opts: &AnechoicOptions) {
+/// Continue `run` until it converges or reaches `until` iterations. `screening` searches a
+/// 3-source delay grid of half the resolution (8× cheaper), enough to rank the starts.
+fn iterate(prob: &Problem, run: &mut Run, until: usize, opts: &AnechoicOptions, screening: bool) {
     let search_opts = SearchOptions { exhaustive_max: opts.exhaustive_max_sources, random_starts: if run.searches == 0 { opts.random_starts } else { 0 }, passes: 3 };
-    let pts3 = if opts.exhaustive_points_3 == 0 { prob.spec.samples } else { opts.exhaustive_points_3 };
+    let full = if opts.exhaustive_points_3 == 0 { prob.spec.samples } else { opts.exhaustive_points_3 };
+    let pts3 = if screening { (full / 2).max(8) } else { full };
     let exhaustive_points = if run.p.n == 3 { pts3 } else { prob.spec.samples };
     let tables_for = |p: &Params| SearchTables::new(prob, p, exhaustive_points, prob.spec.samples, opts.exhaustive_max_sources);
     while !run.converged && run.it < until.min(opts.max_iterations) {
@@ -285,7 +287,7 @@ pub fn fit(spec: &Spectrum, groups: &Groups, n: usize, previous: Option<&Anechoi
             let prob = &prob;
             scope.spawn(move || {
                 for run in part {
-                    iterate(prob, run, opts.screening_iterations, opts);
+                    iterate(prob, run, opts.screening_iterations, opts, true);
                 }
             });
         }
@@ -295,7 +297,7 @@ pub fn fit(spec: &Spectrum, groups: &Groups, n: usize, previous: Option<&Anechoi
     }
     let best = runs.iter().enumerate().min_by(|a, b| a.1.err.total_cmp(&b.1.err)).map_or(0, |(i, _)| i);
     let mut run = runs.swap_remove(best);
-    iterate(&prob, &mut run, opts.max_iterations, opts);
+    iterate(&prob, &mut run, opts.max_iterations, opts, false);
     gauge::canonical(&prob, &mut run.p);
     let e = prob.error(&run.p);
     fit_of(&prob, &run.p, e, run.name, run.it)
