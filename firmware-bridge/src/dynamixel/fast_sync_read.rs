@@ -203,7 +203,9 @@ pub fn reset(slots: &mut [ReadSlot]) {
 /// Fast Sync Read of `len` bytes at `address` from every slot's servo, one combined reply.
 ///
 /// Reply parameters: `ERR1 ID1 DATA1 CRC1 ERR2 ID2 DATA2 CRC2 … ERRn IDn DATAn` (the last CRC is
-/// the packet's). A servo that does not answer is left out; its slot stays `seen = false`.
+/// the packet's; the intermediate ones are the servos' running CRCs and are not checked, as the
+/// e-manual allows). The reply is not byte-stuffed. A servo that does not answer is left out;
+/// its slot stays `seen = false`.
 pub fn fast_sync_read(link: &mut Link, address: u16, len: u16, slots: &mut [ReadSlot], timeout: Duration) -> Result<GroupReadSummary, XferError> {
     reset(slots);
     let n = slots.len();

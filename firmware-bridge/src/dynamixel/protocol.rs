@@ -181,7 +181,10 @@ fn finish_packet(out: &mut Vec<u8>, start: usize, inst_pos: usize) {
 
 /// Encode a Fast Sync Read combined status packet in one go (servo side).
 ///
-/// `blocks` yields `(error, id, data)` per answering servo, in request order.
+/// `blocks` yields `(error, id, data)` per answering servo, in request order. Layout (ROBOTIS
+/// e-manual): `FF FF FD 00 | FE | LEN | 55 | ERR1 ID1 DATA1 CRC1 | ERR2 ID2 DATA2 CRC2 | …`, where
+/// each `CRCk` is the running CRC of the whole packet up to and including `DATAk` (computed with
+/// the final LEN), the last one being the packet's CRC. This packet is **not** byte-stuffed.
 pub fn encode_fast_sync_status<'a>(out: &mut Vec<u8>, blocks: impl IntoIterator<Item = (u8, u8, &'a [u8])>) {
     let start = out.len();
     out.extend_from_slice(&HEADER);
@@ -190,21 +193,14 @@ pub fn encode_fast_sync_status<'a>(out: &mut Vec<u8>, blocks: impl IntoIterator<
     out.push(inst::STATUS);
     let mut slots: [usize; 256] = [0; 256];
     let mut n = 0usize;
-    let mut state = 0u8;
     for (error, id, data) in blocks {
-        if n == 0 {
-            out.push(error);
-            state = stuff_into(out, &[id], 0);
-        } else {
-            state = stuff_into(out, &[error, id], state);
-        }
-        // The running CRC ends the block's stuffing run (CRC bytes are not stuffed).
-        stuff_into(out, data, state);
+        out.push(error);
+        out.push(id);
+        out.extend_from_slice(data);
         if n < slots.len() {
             slots[n] = out.len();
         }
         out.extend_from_slice(&[0, 0]);
-        state = 0;
         n += 1;
     }
     if n == 0 {
@@ -367,7 +363,12 @@ impl Framer {
             let raw = &self.buf[start + 8..start + total - 2];
             let n = raw.len();
             self.scratch[..n].copy_from_slice(raw);
-            self.params_len = unstuff_in_place(&mut self.scratch[..n]);
+            // A Fast Sync Read reply (broadcast ID, status) is not byte-stuffed.
+            self.params_len = if id == BROADCAST_ID && instruction == inst::STATUS {
+                n
+            } else {
+                unstuff_in_place(&mut self.scratch[..n])
+            };
             return Some(FrameHead::Packet { id, instruction, len: self.params_len });
         }
     }
@@ -403,6 +404,26 @@ mod tests {
     }
 
     #[test]
+    fn golden_packets_from_the_manual() {
+        // Protocol 2.0 e-manual examples (XM430-W210 at ID 1).
+        let mut out = Vec::new();
+        encode_status(&mut out, 1, 0, &[0x06, 0x04, 0x26]); // ping reply: model 1030, fw 38
+        assert_eq!(out, [0xFF, 0xFF, 0xFD, 0x00, 0x01, 0x07, 0x00, 0x55, 0x00, 0x06, 0x04, 0x26, 0x65, 0x5D]);
+        out.clear();
+        encode_instruction(&mut out, BROADCAST_ID, inst::PING, &[]);
+        assert_eq!(out, [0xFF, 0xFF, 0xFD, 0x00, 0xFE, 0x03, 0x00, 0x01, 0x31, 0x42]);
+        out.clear();
+        encode_instruction(&mut out, 1, inst::READ, &[0x84, 0x00, 0x04, 0x00]); // Present Position
+        assert_eq!(out, [0xFF, 0xFF, 0xFD, 0x00, 0x01, 0x07, 0x00, 0x02, 0x84, 0x00, 0x04, 0x00, 0x1D, 0x15]);
+        out.clear();
+        encode_status(&mut out, 1, 0, &[0xA6, 0, 0, 0]);
+        assert_eq!(&out[out.len() - 2..], &[0x8C, 0xC0]);
+        out.clear();
+        encode_instruction(&mut out, 1, inst::WRITE, &[0x74, 0x00, 0x00, 0x02, 0x00, 0x00]); // Goal 512
+        assert_eq!(&out[out.len() - 2..], &[0xCA, 0x89]);
+    }
+
+    #[test]
     fn stuffing_round_trip() {
         let params = [0xFF, 0xFF, 0xFD, 0x01, 0xFF, 0xFF, 0xFD, 0xFD, 0x00];
         let mut out = Vec::new();
@@ -435,6 +456,47 @@ mod tests {
         f.push(&out);
         match f.next_frame() {
             Some(Frame::Packet(p)) => assert_eq!(&p.params[1..], &params),
+            other => panic!("{other:?}"),
+        }
+    }
+
+    #[test]
+    fn fast_sync_matches_the_manual_example() {
+        // e-manual: IDs 3, 7, 4 read Present Position (132, 4 bytes) = 166, 2079, 1023.
+        let mut req = Vec::new();
+        encode_instruction(&mut req, BROADCAST_ID, inst::FAST_SYNC_READ, &[0x84, 0x00, 0x04, 0x00, 3, 7, 4]);
+        assert_eq!(&req[5..7], &[0x0A, 0x00]);
+        assert_eq!(&req[req.len() - 2..], &[0x20, 0xF2]);
+        let mut out = Vec::new();
+        encode_fast_sync_status(
+            &mut out,
+            [(0u8, 3u8, &166u32.to_le_bytes()[..]), (0, 7, &2079u32.to_le_bytes()[..]), (0, 4, &1023u32.to_le_bytes()[..])],
+        );
+        assert_eq!(&out[..16], &[0xFF, 0xFF, 0xFD, 0x00, 0xFE, 0x19, 0x00, 0x55, 0x00, 0x03, 0xA6, 0, 0, 0, 0x84, 0x08]);
+        assert_eq!(&out[16..24], &[0x00, 0x07, 0x1F, 0x08, 0, 0, 0x16, 0xCA]);
+        // 1023 = FF 03 00 00: no stuffing in this packet, and the framer must not unstuff it.
+        let mut f = Framer::new(256);
+        f.push(&out);
+        match f.next_frame() {
+            Some(Frame::Packet(p)) => {
+                assert_eq!(p.id, BROADCAST_ID);
+                assert_eq!(p.params.len(), 3 * 8 - 2);
+                assert_eq!(&p.params[16..22], &[0x00, 0x04, 0xFF, 0x03, 0x00, 0x00]);
+            }
+            other => panic!("{other:?}"),
+        }
+    }
+
+    #[test]
+    fn fast_sync_data_with_the_header_pattern_is_not_stuffed() {
+        let data = [0xFF, 0xFF, 0xFD, 0x00];
+        let mut out = Vec::new();
+        encode_fast_sync_status(&mut out, [(0u8, 1u8, &data[..])]);
+        assert_eq!(out.len(), 8 + 8);
+        let mut f = Framer::new(64);
+        f.push(&out);
+        match f.next_frame() {
+            Some(Frame::Packet(p)) => assert_eq!(&p.params[2..6], &data),
             other => panic!("{other:?}"),
         }
     }
