@@ -1,5 +1,7 @@
-//! The XM430-W350 (Protocol 2.0) control table: addresses, sizes, access, defaults and ranges,
-//! after the ROBOTIS e-manual, plus the tick ↔ SI conversions. Ticks exist only in this backend.
+//! The XM430-W350 (Protocol 2.0) control table: addresses, sizes, access, initial values and
+//! ranges, after the ROBOTIS e-manual (XM430-W350 page: EEPROM 0–63, RAM 64–146, indirect
+//! address/data 1–28 at 168/224 and 29–56 at 578/634), plus the tick ↔ SI conversions. Ticks
+//! exist only in this backend.
 
 use std::f64::consts::PI;
 
@@ -66,10 +68,10 @@ pub static XM430_ITEMS: &[Item] = &[
     it("Min Voltage Limit", 34, 2, RW, 95, 60, 160),
     it("PWM Limit", 36, 2, RW, 885, 0, 885),
     it("Current Limit", 38, 2, RW, 1193, 0, 1193),
-    it("Velocity Limit", 44, 4, RW, 200, 0, 1023),
+    it("Acceleration Limit", 40, 4, RW, 32767, 0, 32767),
+    it("Velocity Limit", 44, 4, RW, 350, 0, 1023),
     it("Max Position Limit", 48, 4, RW, 4095, 0, 4095),
     it("Min Position Limit", 52, 4, RW, 0, 0, 4095),
-    it("Startup Configuration", 60, 1, RW, 0, 0, 3),
     it("Shutdown", 63, 1, RW, 52, 0, 255),
     it("Torque Enable", 64, 1, RW, 0, 0, 1),
     it("LED", 65, 1, RW, 0, 0, 1),
@@ -101,15 +103,35 @@ pub static XM430_ITEMS: &[Item] = &[
     it("Position Trajectory", 140, 4, R, 0, 0, 0),
     it("Present Input Voltage", 144, 2, R, 120, 0, 0),
     it("Present Temperature", 146, 1, R, 30, 0, 0),
-    it("Backup Ready", 147, 1, R, 0, 0, 0),
 ];
 
-/// Indirect Address 1..20 start (2 bytes each) and Indirect Data 1..20 start (1 byte each).
+/// Indirect Address 1 (of 1–28, 2 bytes each, initial values 224…251).
 pub const INDIRECT_ADDRESS_1: u16 = 168;
-/// Indirect Data 1 address.
-pub const INDIRECT_DATA_1: u16 = 208;
-/// Size of the emulated control table in bytes (0..=227).
-pub const TABLE_SIZE: usize = 228;
+/// Indirect Data 1 (of 1–28, 1 byte each).
+pub const INDIRECT_DATA_1: u16 = 224;
+/// Indirect Address 29 (of 29–56, initial values 634…661).
+pub const INDIRECT_ADDRESS_29: u16 = 578;
+/// Indirect Data 29 (of 29–56).
+pub const INDIRECT_DATA_29: u16 = 634;
+/// Size of the control table in bytes (0..=661).
+pub const TABLE_SIZE: usize = 662;
+
+/// If `address` is an Indirect Data byte, the address of its Indirect Address item.
+pub fn indirect_address_of(address: u16) -> Option<u16> {
+    match address {
+        224..=251 => Some(INDIRECT_ADDRESS_1 + 2 * (address - INDIRECT_DATA_1)),
+        634..=661 => Some(INDIRECT_ADDRESS_29 + 2 * (address - INDIRECT_DATA_29)),
+        _ => None,
+    }
+}
+
+/// True if `address` is a byte of an Indirect Address item (1–56).
+pub fn is_indirect_address(address: u16) -> bool {
+    (168..224).contains(&address) || (578..634).contains(&address)
+}
+
+/// No-load speed of the XM430-W350 at 12 V (46 rev/min), rad/s: the emulator never moves faster.
+pub const NO_LOAD_SPEED_RAD_S: f64 = 46.0 * 2.0 * PI / 60.0;
 
 /// Named addresses used by the backend and the emulator.
 #[allow(missing_docs)]

@@ -106,9 +106,10 @@ impl Servo {
         for item in ct::XM430_ITEMS {
             set_le(&mut self.table, item.addr, item.size, item.default);
         }
-        // Indirect addresses default to 224 + 2n-ish in the manual; keep them pointing at their own data.
-        for n in 0..20u16 {
-            set_le(&mut self.table, ct::INDIRECT_ADDRESS_1 + 2 * n, 2, i64::from(224 + n));
+        // Indirect addresses start out pointing at their own data bytes (224…251, 634…661).
+        for n in 0..28u16 {
+            set_le(&mut self.table, ct::INDIRECT_ADDRESS_1 + 2 * n, 2, i64::from(ct::INDIRECT_DATA_1 + n));
+            set_le(&mut self.table, ct::INDIRECT_ADDRESS_29 + 2 * n, 2, i64::from(ct::INDIRECT_DATA_29 + n));
         }
         match mode {
             0x01 => self.table[usize::from(addr::ID)] = id,
@@ -141,16 +142,22 @@ impl Servo {
             return Err(status_error::DATA_LENGTH);
         }
         for x in usize::from(a)..end {
-            let x16 = x as u16;
-            if (ct::INDIRECT_DATA_1..ct::INDIRECT_DATA_1 + 20).contains(&x16) {
-                let n = x16 - ct::INDIRECT_DATA_1;
-                let target = self.get(ct::INDIRECT_ADDRESS_1 + 2 * n, 2) as usize;
-                out.push(if target < ct::TABLE_SIZE && !(208..228).contains(&target) { self.table[target] } else { 0 });
-            } else {
-                out.push(self.table[x]);
-            }
+            out.push(match self.indirect_target(x as u16) {
+                Some(Some(t)) => self.table[t],
+                Some(None) => 0,
+                None => self.table[x],
+            });
         }
         Ok(())
+    }
+
+    /// For an Indirect Data byte: `Some(Some(target))` if its Indirect Address points at a plain
+    /// table byte, `Some(None)` if it points nowhere usable; `None` if `a` is not indirect data.
+    fn indirect_target(&self, a: u16) -> Option<Option<usize>> {
+        let ia = ct::indirect_address_of(a)?;
+        let t = self.get(ia, 2) as u16;
+        let ok = usize::from(t) < ct::TABLE_SIZE && ct::indirect_address_of(t).is_none();
+        Some(ok.then_some(usize::from(t)))
     }
 
     /// Check that a write of `data` at `a` is allowed (without applying it).
@@ -193,10 +200,13 @@ impl Servo {
                     return Err(status_error::RESULT_FAIL);
                 }
                 x += size;
-            } else if (ct::INDIRECT_ADDRESS_1..ct::INDIRECT_DATA_1 + 20).contains(&x16) {
-                if x16 < ct::INDIRECT_DATA_1 && torque {
+            } else if ct::is_indirect_address(x16) {
+                // Indirect addresses are EEPROM-like: only with torque off.
+                if torque {
                     return Err(status_error::ACCESS);
                 }
+                x += 1;
+            } else if ct::indirect_address_of(x16).is_some() {
                 x += 1;
             } else {
                 // Reserved byte inside the written range.
@@ -210,15 +220,11 @@ impl Servo {
     pub fn apply_write(&mut self, a: u16, data: &[u8]) {
         for (k, &b) in data.iter().enumerate() {
             let x = usize::from(a) + k;
-            let x16 = x as u16;
-            if (ct::INDIRECT_DATA_1..ct::INDIRECT_DATA_1 + 20).contains(&x16) {
-                let n = x16 - ct::INDIRECT_DATA_1;
-                let target = self.get(ct::INDIRECT_ADDRESS_1 + 2 * n, 2) as usize;
-                if target < ct::TABLE_SIZE && !(208..228).contains(&target) {
-                    self.table[target] = b;
-                }
-            } else if x < ct::TABLE_SIZE {
-                self.table[x] = b;
+            match self.indirect_target(x as u16) {
+                Some(Some(t)) => self.table[t] = b,
+                Some(None) => {}
+                None if x < ct::TABLE_SIZE => self.table[x] = b,
+                None => {}
             }
         }
         let torque_written = (usize::from(a)..usize::from(a) + data.len()).contains(&usize::from(addr::TORQUE_ENABLE));
@@ -284,7 +290,8 @@ impl Servo {
             let limit = self.get(addr::VELOCITY_LIMIT, 4);
             let units = if prof > 0 && (limit == 0 || prof < limit) { prof } else { limit };
             let units = if units <= 0 { 1023 } else { units };
-            let vmax_ticks = units as f64 * ct::RAD_S_PER_VELOCITY_UNIT / ct::RAD_PER_TICK;
+            let vmax_rad = (units as f64 * ct::RAD_S_PER_VELOCITY_UNIT).min(ct::NO_LOAD_SPEED_RAD_S);
+            let vmax_ticks = vmax_rad / ct::RAD_PER_TICK;
             let err = goal - self.position;
             let stepmax = vmax_ticks * dt;
             self.position += err.clamp(-stepmax, stepmax);
@@ -335,7 +342,10 @@ mod tests {
         assert_eq!(s.get(addr::MODEL_NUMBER, 2), 1020);
         assert_eq!(s.get(addr::RETURN_DELAY_TIME, 1), 250);
         assert_eq!(s.get(addr::OPERATING_MODE, 1), 3);
-        assert_eq!(s.get(addr::VELOCITY_LIMIT, 4), 200);
+        assert_eq!(s.get(addr::VELOCITY_LIMIT, 4), 350);
+        assert_eq!(s.get(40, 4), 32767); // Acceleration Limit
+        assert_eq!(s.get(ct::INDIRECT_ADDRESS_1, 2), 224);
+        assert_eq!(s.get(ct::INDIRECT_ADDRESS_29 + 2 * 27, 2), 661);
         assert_eq!(s.id(), 3);
     }
 
@@ -355,12 +365,30 @@ mod tests {
         s.write(addr::TORQUE_ENABLE, &[1]).unwrap();
         s.write(addr::GOAL_POSITION, &3048i32.to_le_bytes()).unwrap();
         s.step(0.01, 0.01);
-        let vmax = 200.0 * ct::RAD_S_PER_VELOCITY_UNIT / ct::RAD_PER_TICK;
+        let vmax = ct::NO_LOAD_SPEED_RAD_S / ct::RAD_PER_TICK;
         assert!((f64::from(s.present_ticks() - 2048) - vmax * 0.01).abs() <= 1.0);
         for k in 0..100 {
             s.step(0.01, 0.02 + k as f64 * 0.01);
         }
         assert_eq!(s.present_ticks(), 3048);
+    }
+
+    #[test]
+    fn indirect_data_follows_indirect_address() {
+        let mut s = Servo::new(1, 3000);
+        // Indirect Address 1..4 -> Present Position (132..135); Indirect Address 29 -> LED (65).
+        for k in 0..4u16 {
+            s.write(ct::INDIRECT_ADDRESS_1 + 2 * k, &(132 + k).to_le_bytes()).unwrap();
+        }
+        s.write(ct::INDIRECT_ADDRESS_29, &65u16.to_le_bytes()).unwrap();
+        let mut out = Vec::new();
+        s.read(ct::INDIRECT_DATA_1, 4, &mut out).unwrap();
+        assert_eq!(out, 3000i32.to_le_bytes());
+        s.write(ct::INDIRECT_DATA_29, &[1]).unwrap();
+        assert_eq!(s.get(65, 1), 1);
+        // Indirect addresses are locked while torque is on.
+        s.write(addr::TORQUE_ENABLE, &[1]).unwrap();
+        assert_eq!(s.write(ct::INDIRECT_ADDRESS_1, &[0, 0]), Err(status_error::ACCESS));
     }
 
     #[test]
