@@ -5,11 +5,19 @@
 //! - [`demo`]: demonstrations in (BVH motion capture, CSV joint logs) → data matrices.
 //! - [`synergy`]: learning: the anechoic mixture model (and the PCA / ICA baselines) → a synergy model.
 //! - [`plot`]: figures (the paper's Fig. 1 quality curves).
+//! - [`config`]: validated TOML configuration (the CPG: oscillators, observers, morphing, coupling).
+//! - [`cpg`]: van der Pol oscillators, their coupling inside and between robots (eq. 6, 10, 17).
+//! - [`observer`]: oscillator state → delayed sources (eq. 7–8: phase observer, ε-SVR / kernel ridge).
+//! - [`generator`]: the online generator: synthesis (eq. 9), style morphing (eq. 11–12), `tick(dt)`.
 //! - [`cli`]: the `synergait` command-line program.
 //!
 //! Units everywhere: radians and seconds.
 
 pub mod cli;
+pub mod config;
+pub mod cpg;
 pub mod demo;
+pub mod generator;
+pub mod observer;
 pub mod plot;
 pub mod synergy;

@@ -1,0 +1,317 @@
+//! A network of van der Pol units: `robots × units` oscillators, all-to-all velocity coupling
+//! α inside each robot (eq. 10) plus directed edges between robots ([`CouplingGraph`]).
+//!
+//! Integration: classical RK4 over the whole network (the coupling is evaluated inside every
+//! stage), fixed step; a tick longer than `max_step_s` is split into equal sub-steps. All
+//! buffers are allocated in [`Network::new`]; [`Network::step`] allocates nothing.
+//!
+//! Safety: after every sub-step the states are checked. A robot whose state is non-finite or
+//! beyond 10³× the limit-cycle amplitude is reset to its safe state (every unit at the upward
+//! zero crossing of its limit cycle, in phase) and a [`Fault`] is recorded.
+
+use super::coupling::CouplingGraph;
+use super::oscillator::{VdpParams, VdpState};
+
+/// Something the network detected and repaired.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Fault {
+    /// Robot that was reset.
+    pub robot: usize,
+    /// Network time at detection, seconds.
+    pub time_s: f64,
+    /// True if a state was NaN/∞, false if it was only out of bounds.
+    pub non_finite: bool,
+}
+
+/// The oscillator network of one or more robots.
+#[derive(Debug, Clone)]
+pub struct Network {
+    robots: usize,
+    units: usize,
+    params: Vec<VdpParams>,
+    alpha: Vec<f64>,
+    edges: Vec<(usize, usize, f64)>,
+    external_on: bool,
+    state: Vec<VdpState>,
+    safe: Vec<VdpState>,
+    k1: Vec<VdpState>,
+    k2: Vec<VdpState>,
+    k3: Vec<VdpState>,
+    k4: Vec<VdpState>,
+    tmp: Vec<VdpState>,
+    max_step_s: f64,
+    time_s: f64,
+    faults: u64,
+    last_fault: Option<Fault>,
+}
+
+/// Derivative of the whole network into `out` (no allocation).
+fn deriv(robots: usize, units: usize, params: &[VdpParams], alpha: &[f64], edges: &[(usize, usize, f64)], ext: bool, s: &[VdpState], out: &mut [VdpState]) {
+    for r in 0..robots {
+        let base = r * units;
+        let mut vsum = 0.0;
+        for j in 0..units {
+            vsum += s[base + j].v;
+        }
+        let a = alpha[r];
+        for j in 0..units {
+            let i = base + j;
+            let u = a * (vsum - units as f64 * s[i].v);
+            out[i] = VdpState { y: s[i].v, v: params[i].accel(s[i], u) };
+        }
+    }
+    if ext {
+        for &(from, to, k) in edges {
+            out[to].v += k * (s[from].v - s[to].v);
+        }
+    }
+}
+
+impl Network {
+    /// A network of `robots` robots with `units` units each, all with `params`, internal
+    /// coupling `alpha` (1/s), inter-robot `graph` (edges out of range are ignored), sub-step
+    /// limit `max_step_s` (s). `safe` is the per-unit reset state (normally the upward zero
+    /// crossing of the limit cycle); every unit starts there.
+    pub fn new(robots: usize, units: usize, params: VdpParams, alpha: f64, graph: &CouplingGraph, max_step_s: f64, safe: VdpState) -> Network {
+        let n = robots * units;
+        let edges = graph
+            .edges
+            .iter()
+            .filter(|e| e.from_robot < robots && e.to_robot < robots && e.from_unit < units && e.to_unit < units && e.strength.is_finite())
+            .map(|e| (e.from_robot * units + e.from_unit, e.to_robot * units + e.to_unit, e.strength))
+            .collect();
+        let z = vec![VdpState::default(); n];
+        Network {
+            robots,
+            units,
+            params: vec![params; n],
+            alpha: vec![alpha; robots],
+            edges,
+            external_on: true,
+            state: vec![safe; n],
+            safe: vec![safe; n],
+            k1: z.clone(),
+            k2: z.clone(),
+            k3: z.clone(),
+            k4: z.clone(),
+            tmp: z,
+            max_step_s: if max_step_s.is_finite() && max_step_s > 0.0 { max_step_s } else { 0.004 },
+            time_s: 0.0,
+            faults: 0,
+            last_fault: None,
+        }
+    }
+
+    /// Number of robots.
+    pub fn robots(&self) -> usize {
+        self.robots
+    }
+    /// Units per robot.
+    pub fn units(&self) -> usize {
+        self.units
+    }
+    /// Network time, seconds since construction.
+    pub fn time_s(&self) -> f64 {
+        self.time_s
+    }
+    /// State of unit `unit` of robot `robot`.
+    pub fn state(&self, robot: usize, unit: usize) -> VdpState {
+        self.state[robot * self.units + unit]
+    }
+    /// States of one robot's units.
+    pub fn robot_states(&self, robot: usize) -> &[VdpState] {
+        &self.state[robot * self.units..(robot + 1) * self.units]
+    }
+    /// Overwrite a unit's state (e.g. a push). Non-finite values are caught at the next step.
+    pub fn set_state(&mut self, robot: usize, unit: usize, s: VdpState) {
+        if let Some(x) = self.state.get_mut(robot * self.units + unit) {
+            *x = s;
+        }
+    }
+    /// Parameters of a unit.
+    pub fn params(&self, robot: usize, unit: usize) -> VdpParams {
+        self.params[robot * self.units + unit]
+    }
+    /// Set the parameters of every unit of a robot (invalid parameters are ignored, returns
+    /// false).
+    pub fn set_robot_params(&mut self, robot: usize, p: VdpParams) -> bool {
+        if !p.is_valid() || robot >= self.robots {
+            return false;
+        }
+        for x in &mut self.params[robot * self.units..(robot + 1) * self.units] {
+            *x = p;
+        }
+        true
+    }
+    /// Internal coupling α of a robot, 1/s.
+    pub fn set_alpha(&mut self, robot: usize, alpha: f64) {
+        if let Some(a) = self.alpha.get_mut(robot) {
+            if alpha.is_finite() && alpha >= 0.0 {
+                *a = alpha;
+            }
+        }
+    }
+    /// Switch the coupling between robots on or off (inside robots it stays on).
+    pub fn set_external(&mut self, on: bool) {
+        self.external_on = on;
+    }
+    /// Faults detected so far.
+    pub fn fault_count(&self) -> u64 {
+        self.faults
+    }
+    /// The most recent fault.
+    pub fn last_fault(&self) -> Option<Fault> {
+        self.last_fault
+    }
+
+    /// Reset a robot's units to the safe state.
+    pub fn reset_robot(&mut self, robot: usize) {
+        let r = robot * self.units..((robot + 1) * self.units).min(self.state.len());
+        for i in r {
+            self.state[i] = self.safe[i];
+        }
+    }
+
+    fn rk4(&mut self, h: f64) {
+        let (r, u, e) = (self.robots, self.units, self.external_on);
+        deriv(r, u, &self.params, &self.alpha, &self.edges, e, &self.state, &mut self.k1);
+        for i in 0..self.state.len() {
+            self.tmp[i] = VdpState { y: self.state[i].y + 0.5 * h * self.k1[i].y, v: self.state[i].v + 0.5 * h * self.k1[i].v };
+        }
+        deriv(r, u, &self.params, &self.alpha, &self.edges, e, &self.tmp, &mut self.k2);
+        for i in 0..self.state.len() {
+            self.tmp[i] = VdpState { y: self.state[i].y + 0.5 * h * self.k2[i].y, v: self.state[i].v + 0.5 * h * self.k2[i].v };
+        }
+        deriv(r, u, &self.params, &self.alpha, &self.edges, e, &self.tmp, &mut self.k3);
+        for i in 0..self.state.len() {
+            self.tmp[i] = VdpState { y: self.state[i].y + h * self.k3[i].y, v: self.state[i].v + h * self.k3[i].v };
+        }
+        deriv(r, u, &self.params, &self.alpha, &self.edges, e, &self.tmp, &mut self.k4);
+        for i in 0..self.state.len() {
+            let s = &mut self.state[i];
+            s.y += h / 6.0 * (self.k1[i].y + 2.0 * self.k2[i].y + 2.0 * self.k3[i].y + self.k4[i].y);
+            s.v += h / 6.0 * (self.k1[i].v + 2.0 * self.k2[i].v + 2.0 * self.k3[i].v + self.k4[i].v);
+        }
+    }
+
+    /// Check and repair; returns the number of robots reset.
+    fn guard(&mut self) -> usize {
+        let mut resets = 0;
+        for r in 0..self.robots {
+            let mut non_finite = false;
+            let mut out = false;
+            for j in 0..self.units {
+                let i = r * self.units + j;
+                let s = self.state[i];
+                let p = self.params[i];
+                let lim = 1e3 * 2.0 * p.k.sqrt();
+                if !s.is_finite() {
+                    non_finite = true;
+                } else if s.y.abs() > lim || s.v.abs() > lim * p.omega0 {
+                    out = true;
+                }
+            }
+            if non_finite || out {
+                self.reset_robot(r);
+                self.faults += 1;
+                self.last_fault = Some(Fault { robot: r, time_s: self.time_s, non_finite });
+                resets += 1;
+            }
+        }
+        resets
+    }
+
+    /// Advance by `dt` seconds (sub-stepped at `max_step_s`, at most 1000 sub-steps; a
+    /// non-finite or non-positive `dt` does nothing). Returns the number of robots reset by
+    /// the safety check.
+    pub fn step(&mut self, dt: f64) -> usize {
+        let mut resets = self.guard();
+        if !(dt.is_finite() && dt > 0.0) {
+            return resets;
+        }
+        let n = ((dt / self.max_step_s).ceil() as usize).clamp(1, 1000);
+        let h = dt / n as f64;
+        for _ in 0..n {
+            self.rk4(h);
+            self.time_s += h;
+            resets += self.guard();
+        }
+        resets
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::cpg::Topology;
+    use crate::cpg::oscillator::LimitCycle;
+
+    fn p() -> VdpParams {
+        VdpParams { lambda: 1.0, k: 1.0, omega0: 5.8 }
+    }
+
+    #[test]
+    fn internal_coupling_synchronises_units() {
+        let c = LimitCycle::measure(p(), 100).unwrap();
+        let mut net = Network::new(1, 3, p(), 0.5, &CouplingGraph::none(), 0.004, c.states[0]);
+        net.set_state(0, 1, c.states[33]);
+        net.set_state(0, 2, c.states[70]);
+        for _ in 0..(20.0 / 0.008) as usize {
+            net.step(0.008);
+        }
+        let s = net.robot_states(0);
+        assert!((s[0].y - s[1].y).abs() < 1e-3 && (s[0].y - s[2].y).abs() < 1e-3, "{s:?}");
+    }
+
+    #[test]
+    fn without_coupling_units_stay_apart() {
+        let c = LimitCycle::measure(p(), 100).unwrap();
+        let mut net = Network::new(1, 3, p(), 0.0, &CouplingGraph::none(), 0.004, c.states[0]);
+        net.set_state(0, 1, c.states[50]);
+        for _ in 0..2500 {
+            net.step(0.008);
+        }
+        assert!((net.state(0, 0).y - net.state(0, 1).y).abs() > 0.5);
+    }
+
+    #[test]
+    fn leader_is_not_affected_by_followers() {
+        let c = LimitCycle::measure(p(), 100).unwrap();
+        let g = CouplingGraph::from_topology(Topology::Leader, 2, 0, 2.0);
+        let mut a = Network::new(2, 3, p(), 1.0, &g, 0.004, c.states[0]);
+        let mut solo = Network::new(1, 3, p(), 1.0, &CouplingGraph::none(), 0.004, c.states[0]);
+        for u in 0..3 {
+            a.set_state(1, u, c.states[40]);
+        }
+        for _ in 0..4000 {
+            a.step(0.008);
+            solo.step(0.008);
+        }
+        assert_eq!(a.state(0, 0), solo.state(0, 0));
+        assert!((a.state(1, 0).y - a.state(0, 0).y).abs() < 1e-2, "follower locked: {:?} vs {:?}", a.state(1, 0), a.state(0, 0));
+    }
+
+    #[test]
+    fn non_finite_state_is_detected_and_reset() {
+        let c = LimitCycle::measure(p(), 100).unwrap();
+        let mut net = Network::new(2, 3, p(), 1.0, &CouplingGraph::none(), 0.004, c.states[0]);
+        net.step(0.1);
+        net.set_state(1, 2, VdpState { y: f64::NAN, v: 0.0 });
+        let r = net.step(0.008);
+        assert_eq!(r, 1);
+        assert_eq!(net.fault_count(), 1);
+        assert_eq!(net.last_fault().unwrap().robot, 1);
+        assert!(net.last_fault().unwrap().non_finite);
+        assert!(net.robot_states(1).iter().all(|s| s.is_finite()));
+        assert!(net.robot_states(0).iter().all(|s| s.is_finite() && s.y != c.states[0].y));
+        net.set_state(0, 0, VdpState { y: 1e9, v: 0.0 });
+        net.step(0.008);
+        assert_eq!(net.fault_count(), 2);
+        assert!(!net.last_fault().unwrap().non_finite);
+        // Bad dt does nothing.
+        let before = net.state(0, 0);
+        net.step(f64::NAN);
+        net.step(-1.0);
+        assert_eq!(before, net.state(0, 0));
+    }
+}

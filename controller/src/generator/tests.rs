@@ -1,0 +1,183 @@
+//! Generator unit tests on a small synthetic model.
+
+use super::*;
+use crate::config::cpg::{CpgConfig, ObserverKind};
+use crate::cpg::oscillator::VdpState;
+use crate::synergy::model::{SourceSignal, Style, SynergyModel, FORMAT};
+
+/// 2 styles × 4 channels, 3 sources, per-style delays.
+pub(crate) fn synthetic_model() -> SynergyModel {
+    let sources = vec![
+        SourceSignal { re: vec![1.0, 0.2, 0.0, 0.05], im: vec![0.0, 0.1, 0.05, 0.0] },
+        SourceSignal { re: vec![0.0, 1.0, 0.1, 0.0], im: vec![0.1, 0.3, 0.0, 0.02] },
+        SourceSignal { re: vec![0.1, 0.0, 0.9, 0.1], im: vec![0.0, 0.2, 0.3, 0.0] },
+    ];
+    let style = |name: &str, period: f64, sc: f64| Style {
+        name: name.into(),
+        period_s: period,
+        means: (0..4).map(|i| 0.1 * i as f64 * sc).collect(),
+        weights: (0..4).map(|i| (0..3).map(|j| sc * (0.3 + 0.1 * i as f64 - 0.05 * j as f64)).collect()).collect(),
+        quality: 0.95,
+        phase_offset_cycles: 0.0,
+    };
+    let delays = (0..8).map(|r| vec![0.02 * r as f64, -0.1 + 0.01 * r as f64, 0.3 - 0.03 * r as f64]).collect();
+    SynergyModel {
+        format: FORMAT.into(),
+        units: "rad".into(),
+        joints: vec!["a".into(), "b".into()],
+        channels: vec!["a.x".into(), "a.y".into(), "b.x".into(), "b.y".into()],
+        samples_per_cycle: 100,
+        per_style_delays: true,
+        sources,
+        delays_cycles: delays,
+        styles: vec![style("neutral", 1.08, 1.0), style("happy", 0.95, 1.4)],
+        quality: 0.95,
+        inputs: vec![],
+    }
+}
+
+fn cfg(kind: ObserverKind) -> CpgConfig {
+    let mut c = CpgConfig::default();
+    c.observer.kind = kind;
+    c
+}
+
+/// On the limit cycle the online output matches the offline model at the oscillator's phase.
+fn online_matches_offline(kind: ObserverKind, tol: f64) {
+    let m = synthetic_model();
+    let mut g = Generator::new(&m, &cfg(kind)).unwrap();
+    let dt = 1.0 / 250.0;
+    for _ in 0..1000 {
+        g.tick(dt);
+    }
+    let (mut e2, mut d2) = (0.0, 0.0);
+    for _ in 0..500 {
+        let x = g.tick(dt).to_vec();
+        let phi = g.phase(0, 0);
+        for (i, xi) in x.iter().enumerate() {
+            let want = m.channel(0, i, phi);
+            e2 += (xi - want).powi(2);
+            d2 += (want - m.styles[0].means[i]).powi(2);
+        }
+    }
+    let rel = (e2 / d2).sqrt();
+    assert!(rel < tol, "{kind:?}: online vs offline {rel}");
+}
+
+#[test]
+fn phase_generator_reproduces_the_offline_model() {
+    online_matches_offline(ObserverKind::Phase, 1e-3);
+}
+
+#[test]
+fn svr_generator_reproduces_the_offline_model() {
+    online_matches_offline(ObserverKind::Svr, 0.05);
+}
+
+#[test]
+fn kernel_ridge_generator_reproduces_the_offline_model() {
+    online_matches_offline(ObserverKind::KernelRidge, 0.02);
+}
+
+#[test]
+fn measured_period_equals_the_style_period() {
+    let m = synthetic_model();
+    let g = Generator::new(&m, &CpgConfig::default()).unwrap();
+    assert!((g.limit_cycle().period_s - 1.08).abs() < 1e-6, "{}", g.limit_cycle().period_s);
+    assert!(g.style_omega0()[1] > g.style_omega0()[0]);
+}
+
+#[test]
+fn morphing_has_no_jumps_in_targets_or_their_rate() {
+    let m = synthetic_model();
+    let mut g = Generator::new(&m, &CpgConfig::default()).unwrap();
+    let dt = 1.0 / 500.0;
+    let mut prev = g.tick(dt).to_vec();
+    let mut prev_d = vec![0.0; prev.len()];
+    let mut max_step: f64 = 0.0;
+    let mut max_dd: f64 = 0.0;
+    for t in 0..5000 {
+        if t == 1000 {
+            g.set_style(0, "happy").unwrap();
+        }
+        if t == 1100 {
+            g.morph_mut(0).set_target_barycentric(&[0.5, 0.5]).unwrap();
+        }
+        if t == 3000 {
+            g.set_style(0, "neutral").unwrap();
+        }
+        let x = g.tick(dt).to_vec();
+        for i in 0..x.len() {
+            let d = (x[i] - prev[i]) / dt;
+            max_step = max_step.max((x[i] - prev[i]).abs());
+            if t > 1 {
+                max_dd = max_dd.max((d - prev_d[i]).abs() / dt);
+            }
+            prev_d[i] = d;
+        }
+        prev = x;
+    }
+    // Steady gait alone: |dx/dt| up to ~ 2π/T · Σ|w| ≈ 10 rad/s → 0.02 rad per 2 ms tick.
+    assert!(max_step < 0.05, "largest per-tick change {max_step}");
+    assert!(max_dd < 2000.0, "acceleration bounded (no kink) {max_dd}");
+    assert!((g.morph(0).weights()[0] - 1.0).abs() < 1e-3);
+}
+
+#[test]
+fn non_finite_state_falls_back_and_is_reported() {
+    let m = synthetic_model();
+    let mut g = Generator::new(&m, &CpgConfig::default()).unwrap();
+    for _ in 0..100 {
+        g.tick(0.004);
+    }
+    g.network_mut().set_state(0, 1, VdpState { y: f64::NAN, v: f64::INFINITY });
+    let x = g.tick(0.004).to_vec();
+    assert!(x.iter().all(|v| v.is_finite()));
+    let f = g.faults();
+    assert_eq!(f.oscillator_resets, 1);
+    assert!(f.last.unwrap().non_finite);
+    // Safe state: units back on the cycle at phase 0, in phase.
+    let s = g.network().robot_states(0);
+    assert!(s.iter().all(|s| s.is_finite()));
+    for _ in 0..100 {
+        assert!(g.tick(f64::NAN).iter().all(|v| v.is_finite()));
+    }
+}
+
+#[test]
+fn kicked_oscillator_returns_and_output_stays_bounded() {
+    let m = synthetic_model();
+    for kind in [ObserverKind::Phase, ObserverKind::KernelRidge] {
+        let mut g = Generator::new(&m, &cfg(kind)).unwrap();
+        for _ in 0..500 {
+            g.tick(0.004);
+        }
+        let amp = g.limit_cycle().amplitude;
+        g.network_mut().set_state(0, 0, VdpState { y: 6.0, v: -60.0 });
+        let bound: f64 = 3.0 * m.styles[0].weights.iter().flatten().map(|w| w.abs()).sum::<f64>() + 1.0;
+        for _ in 0..5000 {
+            assert!(g.tick(0.004).iter().all(|v| v.is_finite() && v.abs() < bound));
+        }
+        let mut peak: f64 = 0.0;
+        for _ in 0..300 {
+            g.tick(0.004);
+            peak = peak.max(g.network().state(0, 0).y.abs());
+        }
+        assert!((peak - amp).abs() < 1e-2, "{kind:?}: back on the cycle {peak} vs {amp}");
+        let s = g.network().robot_states(0);
+        assert!((s[0].y - s[1].y).abs() < 1e-2, "{kind:?}: units resynchronised");
+    }
+}
+
+#[test]
+fn omega_override_changes_the_period() {
+    let m = synthetic_model();
+    let mut g = Generator::new(&m, &CpgConfig::default()).unwrap();
+    let w = g.omega0(0);
+    g.set_omega0(0, Some(w * 1.1));
+    g.tick(0.004);
+    assert!((g.omega0(0) - w * 1.1).abs() < 1e-12);
+    g.set_omega0(0, Some(f64::NAN));
+    g.tick(0.004);
+    assert!((g.omega0(0) - w).abs() < 1e-12);
+}
