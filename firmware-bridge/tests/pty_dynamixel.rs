@@ -405,3 +405,23 @@ fn start_refuses_a_servo_with_a_hardware_error() {
     emu.settle();
     assert!((1..=20u8).all(|id| !emu.chain().servo(id).unwrap().torque_on()));
 }
+
+#[test]
+fn sync_read_fallback_reports_a_silent_servo_too() {
+    let emu = emulator(ChainOptions {
+        fast_sync_read: false,
+        faults: vec![ScheduledFault::Silent { id: 3, at_s: 0.6 }],
+        ..Default::default()
+    });
+    let mut cfg = op3();
+    cfg.bus.reply_margin_s = 0.01;
+    let mut bus = open(cfg, &emu);
+    bus.start().unwrap();
+    assert!(!bus.health().fast_sync_read);
+    let mut out = vec![JointState::default(); 20];
+    finish_ramp(&mut bus, &cmds(&[0.0; 20]), &mut out);
+    let (_, e) = run_until_err(&mut bus, &cmds(&[0.0; 20]), &mut out, 100);
+    assert!(matches!(e, BusError::Fault { event: FaultEvent::Silent { id: 3, .. }, mode: BusMode::Holding }), "{e}");
+    // Everyone else was still read every cycle.
+    assert_eq!(bus.health().missed_replies, 3);
+}

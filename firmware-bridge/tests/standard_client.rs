@@ -82,3 +82,51 @@ fn reg_write_action_reboot_factory_reset() {
     bus.factory_reset(1, dynamixel2::instructions::FactoryResetKind::KeepId).unwrap();
     assert_eq!(bus.read_u8(1, 9).unwrap().data, 250);
 }
+
+/// The dynamixel2 0.9.1 traps the backend works around, demonstrated against the emulator. If a
+/// future dynamixel2 fixes them these tests fail, as a reminder to revisit the workarounds.
+mod dynamixel2_traps {
+    use super::*;
+    use dynamixel2::instructions::BulkReadData;
+
+    #[test]
+    fn multi_entry_bulk_read_encodes_parameters_wrongly() {
+        let (_emu, mut bus) = setup(vec![1, 2]);
+        let reads = [BulkReadData { motor_id: 1, address: 132, count: 4 }, BulkReadData { motor_id: 2, address: 0, count: 2 }];
+        // Entry i is written at offset i instead of 5·i, so the servos receive a corrupted
+        // request and at least one expected reply never comes back.
+        assert!(bus.bulk_read(&reads).is_err());
+        // A single entry is encoded correctly.
+        let one = bus.bulk_read(&reads[..1]).unwrap();
+        assert_eq!(one[0].data, 2048u32.to_le_bytes());
+    }
+
+    #[test]
+    fn list_sync_read_silently_drops_a_missing_servo() {
+        let (emu, mut bus) = setup(vec![1, 2, 3]);
+        emu.chain().servo_mut(2).unwrap().silent = true;
+        let r = bus.sync_read_u32(&[1, 2, 3], 132).unwrap();
+        // Ok, and no word about servo 2; worse, servo 3's reply is consumed as a wrong answer for
+        // servo 2 and dropped too.
+        assert_eq!(r.iter().map(|x| x.motor_id).collect::<Vec<_>>(), vec![1]);
+        // The backend's Sync Read matches by ID and reports exactly the missing one.
+        drop(bus);
+        let mut link = firmware_bridge::tools::open_raw(emu.path().to_str().unwrap(), 1_000_000).unwrap();
+        let mut slots: Vec<_> = [1u8, 2, 3].iter().map(|&id| firmware_bridge::dynamixel::fast_sync_read::ReadSlot::new(id)).collect();
+        let s = firmware_bridge::dynamixel::fast_sync_read::sync_read(&mut link, 132, 4, &mut slots, std::time::Duration::from_millis(50)).unwrap();
+        assert_eq!(s.answered, 2);
+        assert_eq!(slots.iter().map(|s| s.seen).collect::<Vec<_>>(), vec![true, false, true]);
+    }
+
+    #[test]
+    fn default_buffers_cannot_hold_a_twenty_servo_read() {
+        let emu = Emulator::spawn(ChainOptions::default()).unwrap();
+        let mut bus = Bus::open(emu.path(), 1_000_000).unwrap(); // 128-byte buffers
+        let ids: Vec<u8> = (1..=20).collect();
+        // 20 × 21-byte Sync Read replies are fine one by one, but the instruction for a
+        // 20-servo Sync Write of 4 bytes (114 bytes + stuffing) nearly fills the write buffer and
+        // a 21-byte Fast Sync Read reply (508 bytes) could never fit the read buffer.
+        let data: Vec<SyncWriteData<[u8; 21]>> = ids.iter().map(|&motor_id| SyncWriteData { motor_id, data: [0; 21] }).collect();
+        assert!(bus.sync_write(200, 21, &data).is_err());
+    }
+}
