@@ -60,6 +60,8 @@ pub struct AnechoicOptions {
     pub screening_iterations: usize,
     /// Largest number of global searches per start.
     pub max_searches: usize,
+    /// Step factor of the extrapolation after each alternating iteration (0: off).
+    pub extrapolation: f64,
 }
 
 impl Default for AnechoicOptions {
@@ -78,6 +80,7 @@ impl Default for AnechoicOptions {
             seed: 1,
             screening_iterations: 20,
             max_searches: 8,
+            extrapolation: 1.0,
         }
     }
 }
@@ -230,10 +233,11 @@ fn iterate(prob: &Problem, run: &mut Run, until: usize, opts: &AnechoicOptions, 
     let tables_for = |p: &Params| SearchTables::new(prob, p, exhaustive_points, prob.spec.samples, opts.exhaustive_max_sources);
     while !run.converged && run.it < until.min(opts.max_iterations) {
         run.it += 1;
+        let start = if opts.extrapolation > 0.0 { Some(run.p.clone()) } else { None };
         sources::update_sources(prob, &mut run.p);
         let do_search = run.searching && (run.it == 1 || run.it % opts.search_every.max(1) == 0);
-        let before = prob.error(&run.p).min(run.err);
-        let new_err = if do_search {
+        let before = run.err;
+        let mut new_err = if do_search {
             let so = SearchOptions { random_starts: if run.searches == 0 { search_opts.random_starts } else { 0 }, ..search_opts };
             run.searches += 1;
             let tables = tables_for(&run.p);
@@ -241,6 +245,27 @@ fn iterate(prob: &Problem, run: &mut Run, until: usize, opts: &AnechoicOptions, 
         } else {
             sweep_rows(prob, &mut run.p, None, &mut run.rng)
         };
+        if let (Some(start), false) = (start, do_search) {
+            // line search along the last step (accelerates the slow alternating convergence);
+            // taken only if it lowers the error
+            let mut trial = run.p.clone();
+            let b = opts.extrapolation;
+            for (t, s0) in trial.w.iter_mut().zip(&start.w) {
+                *t += b * (*t - s0);
+            }
+            for (t, s0) in trial.tau.iter_mut().zip(&start.tau) {
+                *t += b * (*t - s0);
+            }
+            for (t, s0) in trial.s.iter_mut().zip(&start.s) {
+                *t += b * (*t - s0);
+            }
+            sources::normalise_sources(&mut trial, prob.k());
+            let e = prob.error(&trial);
+            if e < new_err {
+                run.p = trial;
+                new_err = e;
+            }
+        }
         let gain = (before - new_err) / before.max(1e-300);
         run.err = new_err;
         if do_search {
