@@ -5,6 +5,7 @@ use clap::{Parser, Subcommand};
 pub mod bus;
 pub mod compare;
 pub mod emulate;
+pub mod evaluate;
 pub mod inputs;
 pub mod learn;
 
@@ -28,6 +29,8 @@ pub enum Command {
     Bus(bus::BusArgs),
     /// Emulate a chain of XM430-W350 servos on a pseudo-terminal (prints `PORT /dev/pts/N`).
     Emulate(emulate::EmulateArgs),
+    /// Errors against a demonstration: offline model, online CPG + observers, eq. 17 follower.
+    Evaluate(evaluate::EvaluateArgs),
 }
 
 /// Run a parsed command line.
@@ -37,5 +40,6 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Learn(a) => learn::run(a),
         Command::Bus(a) => bus::run(a),
         Command::Emulate(a) => emulate::run(a),
+        Command::Evaluate(a) => evaluate::run(a),
     }
 }
