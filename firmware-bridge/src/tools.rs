@@ -34,8 +34,20 @@ pub fn list_ports() -> Vec<String> {
     serialport::available_ports().map(|v| v.into_iter().map(|p| p.port_name).collect()).unwrap_or_default()
 }
 
-/// Broadcast ping; every answering device, sorted by ID.
+/// Broadcast ping (twice, merged, so one lost reply does not hide a servo); every answering
+/// device, sorted by ID.
 pub fn broadcast_scan(bus: &mut Link, baud: u32) -> Result<Vec<DeviceInfo>, BusError> {
+    let mut found = broadcast_scan_once(bus, baud)?;
+    for d in broadcast_scan_once(bus, baud)? {
+        if !found.iter().any(|f| f.id == d.id) {
+            found.push(d);
+        }
+    }
+    found.sort_by_key(|d| d.id);
+    Ok(found)
+}
+
+fn broadcast_scan_once(bus: &mut Link, baud: u32) -> Result<Vec<DeviceInfo>, BusError> {
     bus.send(BROADCAST_ID, inst::PING, 0, |_| ()).map_err(lost)?;
     // Up to 253 replies of 14 bytes, each after its ID's return delay; plus a margin.
     let deadline = Instant::now() + budget::reply_time(3, baud) * 253 + Duration::from_millis(30);
@@ -65,7 +77,7 @@ pub fn read_register(bus: &mut Link, id: u8, address: u16, len: u16) -> Result<(
     params[2..].copy_from_slice(&len.to_le_bytes());
     let mut out = vec![0u8; usize::from(len)];
     let t = Duration::from_millis(50);
-    match fsr::transact(bus, id, inst::READ, &params, t, &mut out) {
+    match fsr::transact_retry(bus, id, inst::READ, &params, t, &mut out, 3) {
         Ok((e, n)) => {
             out.truncate(n);
             Ok((out, e))
@@ -86,7 +98,7 @@ pub fn write_register(bus: &mut Link, id: u8, address: u16, data: &[u8]) -> Resu
         return Ok(0);
     }
     let mut out = [0u8; 4];
-    match fsr::transact(bus, id, inst::WRITE, &params, Duration::from_millis(50), &mut out) {
+    match fsr::transact_retry(bus, id, inst::WRITE, &params, Duration::from_millis(50), &mut out, 3) {
         Ok((e, _)) => Ok(e),
         Err(XferError::Timeout) => Err(BusError::Timeout { id, detail: format!("write at address {address}") }),
         Err(XferError::Motor(e)) => Err(BusError::Config(format!("servo {id} answered status error 0x{e:02x} ({})", status_text(e)))),

@@ -21,6 +21,9 @@ use super::control_table::{self as ct, addr};
 use super::fast_sync_read::{self as fsr, Link, ReadSlot, XferError};
 use super::protocol::{inst, status_error, BROADCAST_ID};
 
+/// Tries for transfers outside the control cycle (configuration, pings, fault handling).
+const RETRIES: u32 = 3;
+
 /// First address of the per-cycle read block (Present Current).
 const READ_ADDR: u16 = addr::PRESENT_CURRENT;
 
@@ -171,7 +174,7 @@ impl DynamixelBus {
         }
         let t = self.timeout(0);
         let mut out = [0u8; 8];
-        match fsr::transact(&mut self.bus, id, inst::WRITE, &params[..2 + n], t, &mut out) {
+        match fsr::transact_retry(&mut self.bus, id, inst::WRITE, &params[..2 + n], t, &mut out, RETRIES) {
             Ok((e, _)) if e & 0x7F == 0 => Ok(()),
             Ok((e, _)) | Err(XferError::Motor(e)) => Err(BusError::Config(format!(
                 "servo {id} refused a write of {n} bytes at address {address}: status error 0x{e:02x}"
@@ -187,7 +190,7 @@ impl DynamixelBus {
         params[..2].copy_from_slice(&address.to_le_bytes());
         params[2..].copy_from_slice(&len.to_le_bytes());
         let t = self.timeout(usize::from(len));
-        match fsr::transact(&mut self.bus, id, inst::READ, &params, t, out) {
+        match fsr::transact_retry(&mut self.bus, id, inst::READ, &params, t, out, RETRIES) {
             Ok((e, n)) if e & 0x7F == 0 => Ok(n),
             Ok((e, _)) | Err(XferError::Motor(e)) => Err(BusError::Config(format!(
                 "servo {id} refused a read of {len} bytes at address {address}: status error 0x{e:02x}"
@@ -201,7 +204,7 @@ impl DynamixelBus {
     pub fn ping(&mut self, id: u8) -> Result<Option<DeviceInfo>, BusError> {
         let t = self.timeout(3);
         let mut out = [0u8; 8];
-        match fsr::transact(&mut self.bus, id, inst::PING, &[], t, &mut out) {
+        match fsr::transact_retry(&mut self.bus, id, inst::PING, &[], t, &mut out, RETRIES) {
             Ok((_, n)) if n >= 3 => Ok(Some(DeviceInfo { id, model: u16::from_le_bytes([out[0], out[1]]), firmware: out[2] })),
             Ok(_) | Err(XferError::Corrupt) | Err(XferError::Motor(_)) => Ok(None),
             Err(XferError::Timeout) => Ok(None),
@@ -451,7 +454,11 @@ impl DynamixelBus {
         let id = self.cfg.joint[i].id;
         let t = self.timeout(0);
         let mut out = [0u8; 4];
-        fsr::transact(&mut self.bus, id, inst::REBOOT, &[], t, &mut out).map_err(tx)?;
+        // A lost acknowledgement is fine: the ping loop below finds out whether it rebooted.
+        match fsr::transact(&mut self.bus, id, inst::REBOOT, &[], t, &mut out) {
+            Ok(_) | Err(XferError::Timeout | XferError::Corrupt) => {}
+            Err(e) => return Err(tx(e)),
+        }
         self.health.reboots += 1;
         let deadline = Instant::now() + Duration::from_millis(1500);
         while self.ping(id)?.is_none() {

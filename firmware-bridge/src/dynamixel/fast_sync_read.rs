@@ -184,6 +184,27 @@ pub fn transact(link: &mut Link, id: u8, instruction: u8, params: &[u8], timeout
     }
 }
 
+/// [`transact`] with up to `attempts` tries when the reply is missing or corrupt (for transfers
+/// outside the control cycle: configuration, pings, fault handling; all of them idempotent).
+pub fn transact_retry(
+    link: &mut Link,
+    id: u8,
+    instruction: u8,
+    params: &[u8],
+    timeout: Duration,
+    out: &mut [u8],
+    attempts: u32,
+) -> Result<(u8, usize), XferError> {
+    let mut last = XferError::Timeout;
+    for _ in 0..attempts.max(1) {
+        match transact(link, id, instruction, params, timeout, out) {
+            Err(e @ (XferError::Timeout | XferError::Corrupt)) => last = e,
+            other => return other,
+        }
+    }
+    Err(last)
+}
+
 /// Counts from one group read.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub struct GroupReadSummary {
