@@ -209,3 +209,17 @@ fn socketcan_loopback_needs_vcan() {
     let got = b.recv(std::time::Instant::now() + std::time::Duration::from_millis(100)).unwrap();
     assert_eq!(got, Some(f));
 }
+
+#[test]
+fn set_zero_only_with_torque_off() {
+    let mut bus = bus_with(&[0.7; 6]);
+    bus.start().unwrap();
+    assert!(bus.set_zero(0).is_err());
+    bus.set_torque(false).unwrap();
+    assert!(bus.transport_mut().actuators.iter().all(|a| !a.enabled));
+    bus.set_zero(0).unwrap();
+    let m = bus.transport_mut();
+    assert_eq!(m.sent.back().unwrap().data, mit::SET_ZERO);
+    assert_eq!(m.actuators[0].p, 0.0);
+    assert_eq!(m.actuators[1].p, 0.7);
+}

@@ -197,6 +197,18 @@ impl<T: CanTransport> MitCanBus<T> {
         self.enter(s).map(|_| ())
     }
 
+    /// Send the set-zero frame to joint `i`'s actuator (its present position becomes motor 0 rad).
+    /// Refused while torque is on (Ramping, Running, Holding): re-zeroing a loaded joint jumps.
+    pub fn set_zero(&mut self, i: usize) -> Result<(), BusError> {
+        if i >= self.names.len() {
+            return Err(BusError::Length { expected: self.names.len(), got: i + 1 });
+        }
+        if !matches!(self.health.mode, BusMode::Idle | BusMode::TorqueOff) {
+            return Err(BusError::Config("set_zero needs torque off (exit motor mode first)".into()));
+        }
+        self.send(i, mit::SET_ZERO)
+    }
+
     /// Motor-frame position last commanded to actuator `i`, rad.
     pub fn commanded(&self) -> &[f64] {
         &self.commanded

@@ -89,9 +89,15 @@ pub fn table(servos: usize, return_delay_s: f64, control_period_s: f64) -> Strin
 /// On Linux, the USB-serial latency timer of `port` in ms, if it can be read
 /// (`/sys/bus/usb-serial/devices/<tty>/latency_timer`).
 pub fn usb_latency_timer_ms(port: &str) -> Option<u32> {
-    let real = std::fs::canonicalize(port).ok()?;
+    usb_latency_timer_ms_in(std::path::Path::new("/sys/bus/usb-serial/devices"), port)
+}
+
+/// [`usb_latency_timer_ms`] with the sysfs directory given (for tests).
+pub fn usb_latency_timer_ms_in(devices: &std::path::Path, port: &str) -> Option<u32> {
+    // /dev/serial/by-id/... links resolve to /dev/ttyUSBn.
+    let real = std::fs::canonicalize(port).unwrap_or_else(|_| port.into());
     let tty = real.file_name()?.to_str()?.to_owned();
-    let text = std::fs::read_to_string(format!("/sys/bus/usb-serial/devices/{tty}/latency_timer")).ok()?;
+    let text = std::fs::read_to_string(devices.join(tty).join("latency_timer")).ok()?;
     text.trim().parse().ok()
 }
 
@@ -121,6 +127,16 @@ mod tests {
         let f = cycle_budget(&BudgetInput { read: ReadKind::FastSync, ..base });
         assert!((b.wire_time_s - (b.bytes as f64 * 1e-5 + 20.0 * 0.0005)).abs() < 1e-12);
         assert!(f.wire_time_s < b.wire_time_s);
+    }
+
+    #[test]
+    fn latency_timer_is_read_from_sysfs() {
+        let root = std::env::temp_dir().join(format!("synergait-latency-{}", std::process::id()));
+        std::fs::create_dir_all(root.join("ttyUSB7")).unwrap();
+        std::fs::write(root.join("ttyUSB7/latency_timer"), "16\n").unwrap();
+        assert_eq!(usb_latency_timer_ms_in(&root, "/dev/ttyUSB7"), Some(16));
+        assert_eq!(usb_latency_timer_ms_in(&root, "/dev/ttyUSB8"), None);
+        std::fs::remove_dir_all(&root).unwrap();
     }
 
     #[test]
