@@ -271,6 +271,14 @@ fn silent_servo_faults_after_n_cycles_and_holds() {
     drop(chain);
     // Further targets are refused, not sent.
     assert!(matches!(bus.write_targets(&cmds(&[0.5; 20])), Err(BusError::Fault { .. })));
+    // Resuming needs every servo back; then it ramps from the held pose with torque kept on.
+    assert!(bus.resume().is_err());
+    emu.chain().servo_mut(9).unwrap().silent = false;
+    bus.resume().unwrap();
+    assert_eq!(bus.health().mode, BusMode::Ramping);
+    emu.settle();
+    assert!((1..=20u8).all(|id| emu.chain().servo(id).unwrap().torque_on()));
+    finish_ramp(&mut bus, &cmds(&[0.02; 20]), &mut out);
 }
 
 fn hardware_fault_setup(policy: HardwareErrorPolicy) -> (Emulator, DynamixelBus, Vec<JointState>) {

@@ -494,12 +494,31 @@ impl DynamixelBus {
         Ok(())
     }
 
-    /// Leave a Holding/TorqueOff safe state: re-read the pose, hold it with torque on, ramp again.
+    /// Leave a safe state. From Holding (torque still on): re-read the pose, hold it, and ramp to
+    /// the next targets, without ever switching torque off. From TorqueOff or Idle: the full
+    /// [`Self::start`]. A failed bus must be reopened.
     pub fn resume(&mut self) -> Result<(), BusError> {
-        if self.health.mode == BusMode::Failed {
-            return Err(BusError::BusLost("cannot resume a failed bus; reopen it".into()));
+        match self.health.mode {
+            BusMode::Failed => Err(BusError::BusLost("cannot resume a failed bus; reopen it".into())),
+            BusMode::Running | BusMode::Ramping => Ok(()),
+            BusMode::Holding => {
+                let mut out = self.states.clone();
+                self.read_group()?;
+                self.absorb(&mut out);
+                if let Some(i) = self.slots.iter().position(|s| !s.seen || s.error & status_error::ALERT != 0) {
+                    return Err(BusError::Timeout { id: self.slots[i].id, detail: "resuming from hold (missing or in error)".into() });
+                }
+                self.goal_ticks.copy_from_slice(&self.present_ticks);
+                self.send_goals()?;
+                for i in 0..self.states.len() {
+                    self.ramp_from[i] = self.states[i].position;
+                }
+                self.arm_ramp();
+                self.health.mode = BusMode::Ramping;
+                Ok(())
+            }
+            BusMode::Idle | BusMode::TorqueOff => self.start().map(|_| ()),
         }
-        self.start().map(|_| ())
     }
 
     /// Goal Position ticks sent in the latest Sync Write (for tests and diagnostics).
