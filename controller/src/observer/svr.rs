@@ -52,6 +52,11 @@ pub enum TrainError {
     },
 }
 
+/// ε-SVR stopping tolerance on the optimality conditions, standardised target units.
+pub const SVR_TOL: f64 = 1e-3;
+/// ε-SVR sweep limit.
+pub const SVR_MAX_SWEEPS: usize = 600;
+
 /// Trained RBF observer with the compact evaluator.
 #[derive(Debug, Clone)]
 pub struct RbfObserver {
@@ -76,15 +81,38 @@ fn kernel(gamma: f64, a: (f64, f64), b: (f64, f64)) -> f64 {
     (-gamma * (dx * dx + dy * dy)).exp()
 }
 
-/// ε-SVR dual by coordinate descent; returns β (bias = Σβ because Q = K + 1).
-fn svr_dual(q: &DMatrix<f64>, t: &[f64], c: f64, eps: f64, beta: &mut [f64], grad: &mut [f64]) {
+/// Largest violation of the ε-SVR optimality conditions, with `g = Qβ − t`: free `β_q > 0`
+/// needs `g_q = −ε`, free `β_q < 0` needs `g_q = ε`, `β_q = 0` needs `|g_q| ≤ ε`, `β_q = C`
+/// needs `g_q ≤ −ε`, `β_q = −C` needs `g_q ≥ ε`.
+fn kkt_violation(beta: &[f64], grad: &[f64], c: f64, eps: f64) -> f64 {
+    let mut worst: f64 = 0.0;
+    for (&b, &g) in beta.iter().zip(grad) {
+        let v = if b == 0.0 {
+            (g.abs() - eps).max(0.0)
+        } else if b >= c {
+            (g + eps).max(0.0)
+        } else if b <= -c {
+            (eps - g).max(0.0)
+        } else if b > 0.0 {
+            (g + eps).abs()
+        } else {
+            (g - eps).abs()
+        };
+        worst = worst.max(v);
+    }
+    worst
+}
+
+/// ε-SVR dual by exact cyclic coordinate descent with a maintained gradient; stops when the
+/// optimality conditions hold to `tol` (standardised target units) or after `max_sweeps`.
+/// Returns the number of sweeps. β ends in `beta` (bias = Σβ because Q = K + 1).
+fn svr_dual(q: &DMatrix<f64>, t: &[f64], c: f64, eps: f64, tol: f64, max_sweeps: usize, beta: &mut [f64], grad: &mut [f64]) -> usize {
     let n = t.len();
     beta.iter_mut().for_each(|b| *b = 0.0);
     for (g, ti) in grad.iter_mut().zip(t) {
         *g = -ti;
     }
-    for _sweep in 0..3000 {
-        let mut max_d: f64 = 0.0;
+    for sweep in 0..max_sweeps {
         for p in 0..n {
             let qpp = q[(p, p)];
             let r = grad[p] - qpp * beta[p];
@@ -97,13 +125,13 @@ fn svr_dual(q: &DMatrix<f64>, t: &[f64], c: f64, eps: f64, beta: &mut [f64], gra
                 for (g, qv) in grad.iter_mut().zip(col.iter()) {
                     *g += d * qv;
                 }
-                max_d = max_d.max(d.abs());
             }
         }
-        if max_d < 1e-9 {
-            break;
+        if kkt_violation(beta, grad, c, eps) < tol {
+            return sweep + 1;
         }
     }
+    max_sweeps
 }
 
 impl RbfObserver {
@@ -147,46 +175,60 @@ impl RbfObserver {
         for a in 0..nt {
             qmat[(a, a)] += jitter;
         }
-        let mut beta = vec![0.0; nt];
-        let mut grad = vec![0.0; nt];
-        let mut tvec = vec![0.0; nt];
-        for j in 0..n {
-            for d in 0..sets {
-                for i in 0..c {
-                    let o = d * c + i;
-                    let delta = targets.delays[d][i][j];
-                    let raw: Vec<f64> = phases.iter().map(|ph| targets.source(j, ph - delta)).collect();
-                    let mean = raw.iter().sum::<f64>() / nt as f64;
-                    let std = (raw.iter().map(|v| (v - mean) * (v - mean)).sum::<f64>() / nt as f64).sqrt().max(1e-12);
-                    for (t, r) in tvec.iter_mut().zip(&raw) {
-                        *t = (r - mean) / std;
-                    }
-                    let mut bias = 0.0;
-                    match (trainer, &chol) {
-                        (RbfTrainer::KernelRidge { .. }, Some(ch)) => {
-                            let sol = ch.solve(&nalgebra::DVector::from_column_slice(&tvec));
-                            beta.copy_from_slice(sol.as_slice());
-                        }
-                        (RbfTrainer::Svr { c: cbox, epsilon }, _) => {
-                            svr_dual(&qmat, &tvec, cbox, epsilon, &mut beta, &mut grad);
-                            bias = beta.iter().sum::<f64>();
-                        }
-                        _ => {}
-                    }
-                    for q in 0..nt {
-                        coef[j][o * nt + q] = std * beta[q];
-                    }
-                    offset[j][o] = mean + std * bias;
-                    for (a, r) in raw.iter().enumerate() {
-                        let mut f = offset[j][o];
-                        for q in 0..nt {
-                            f += coef[j][o * nt + q] * kmat[(a, q)];
-                        }
-                        err_sq += (f - r) * (f - r);
-                        tgt_sq += r * r;
-                    }
+        // One task per (source, output); split over the available cores (training only).
+        let tasks: Vec<(usize, usize)> = (0..n).flat_map(|j| (0..outputs).map(move |o| (j, o))).collect();
+        let threads = std::thread::available_parallelism().map_or(1, |v| v.get()).clamp(1, 8);
+        let chunk = tasks.len().div_ceil(threads).max(1);
+        let solve = |part: &[(usize, usize)]| -> Vec<(usize, usize, Vec<f64>, f64, f64, f64)> {
+            let mut beta = vec![0.0; nt];
+            let mut grad = vec![0.0; nt];
+            let mut tvec = vec![0.0; nt];
+            let mut res = Vec::with_capacity(part.len());
+            for &(j, o) in part {
+                let (d, i) = (o / c, o % c);
+                let delta = targets.delays[d][i][j];
+                let raw: Vec<f64> = phases.iter().map(|ph| targets.source(j, ph - delta)).collect();
+                let mean = raw.iter().sum::<f64>() / nt as f64;
+                let std = (raw.iter().map(|v| (v - mean) * (v - mean)).sum::<f64>() / nt as f64).sqrt().max(1e-12);
+                for (t, r) in tvec.iter_mut().zip(&raw) {
+                    *t = (r - mean) / std;
                 }
+                let mut bias = 0.0;
+                match (trainer, &chol) {
+                    (RbfTrainer::KernelRidge { .. }, Some(ch)) => {
+                        let sol = ch.solve(&nalgebra::DVector::from_column_slice(&tvec));
+                        beta.copy_from_slice(sol.as_slice());
+                    }
+                    (RbfTrainer::Svr { c: cbox, epsilon }, _) => {
+                        svr_dual(&qmat, &tvec, cbox, epsilon, SVR_TOL, SVR_MAX_SWEEPS, &mut beta, &mut grad);
+                        bias = beta.iter().sum::<f64>();
+                    }
+                    _ => {}
+                }
+                let row: Vec<f64> = beta.iter().map(|b| std * b).collect();
+                let off = mean + std * bias;
+                let (mut e2, mut t2) = (0.0, 0.0);
+                for (a, r) in raw.iter().enumerate() {
+                    let mut f = off;
+                    for q in 0..nt {
+                        f += row[q] * kmat[(a, q)];
+                    }
+                    e2 += (f - r) * (f - r);
+                    t2 += r * r;
+                }
+                res.push((j, o, row, off, e2, t2));
             }
+            res
+        };
+        let results: Vec<_> = std::thread::scope(|sc| {
+            let handles: Vec<_> = tasks.chunks(chunk).map(|part| sc.spawn(move || solve(part))).collect();
+            handles.into_iter().flat_map(|h| h.join().unwrap_or_default()).collect()
+        });
+        for (j, o, row, off, e2, t2) in results {
+            coef[j][o * nt..(o + 1) * nt].copy_from_slice(&row);
+            offset[j][o] = off;
+            err_sq += e2;
+            tgt_sq += t2;
         }
         Ok(RbfObserver { n, channels: c, sets, gamma, centres, coef, offset, kappa: vec![0.0; nt], table: PhaseTable::new(cycle_fine, bins), training_error: (err_sq / tgt_sq.max(1e-300)).sqrt() })
     }
