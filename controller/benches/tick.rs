@@ -1,0 +1,58 @@
+//! One generator tick for a 20-joint robot (20 channels, 3 oscillators, 60 observers, mixing)
+//! with each observer kind; plus the 51-channel learnt model if /work/shared is present.
+//! Targets (release): SVR < 10 µs, phase < 2 µs.
+
+use criterion::{black_box, criterion_group, criterion_main, Criterion};
+use synergait::config::cpg::{CpgConfig, ObserverKind};
+use synergait::generator::Generator;
+use synergait::synergy::model::{SourceSignal, Style, SynergyModel, FORMAT};
+
+/// 20 channels, 3 sources, `k` harmonics, one style.
+fn model(k: usize) -> SynergyModel {
+    let c = 20;
+    let sources = (0..3).map(|j| SourceSignal { re: (0..k).map(|h| 1.0 / (1 + h + j) as f64).collect(), im: (0..k).map(|h| 0.3 / (2 + h) as f64).collect() }).collect();
+    SynergyModel {
+        format: FORMAT.into(),
+        units: "rad".into(),
+        joints: (0..c).map(|i| format!("j{i}")).collect(),
+        channels: (0..c).map(|i| format!("j{i}")).collect(),
+        samples_per_cycle: 100,
+        per_style_delays: false,
+        sources,
+        delays_cycles: (0..c).map(|r| vec![0.01 * r as f64, -0.2, 0.1]).collect(),
+        styles: vec![Style { name: "a".into(), period_s: 1.1, means: vec![0.1; c], weights: (0..c).map(|i| vec![0.2, 0.1 * i as f64 / c as f64, -0.1]).collect(), quality: 0.95, phase_offset_cycles: 0.0 }],
+        quality: 0.95,
+        inputs: vec![],
+    }
+}
+
+fn bench(c: &mut Criterion) {
+    let mut group = c.benchmark_group("tick");
+    let dt = 1.0 / 500.0;
+    for (kind, name) in [(ObserverKind::Phase, "phase"), (ObserverKind::Svr, "svr"), (ObserverKind::KernelRidge, "kernel_ridge")] {
+        for k in [12, 49] {
+            let mut cfg = CpgConfig::default();
+            cfg.observer.kind = kind;
+            if kind != ObserverKind::Phase && k != 49 {
+                continue;
+            }
+            let mut g = Generator::new(&model(k), &cfg).expect("generator");
+            group.bench_function(format!("20ch_3osc_{name}_K{k}"), |b| b.iter(|| black_box(g.tick(black_box(dt))[0])));
+        }
+    }
+    let shared = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../shared/data/mocap/bandai_dataset-1_walk_normal_001.bvh");
+    if let Ok(m) = std::env::var("SYNERGAIT_BENCH_MODEL").map(std::path::PathBuf::from).and_then(|p| SynergyModel::load(&p).map_err(|_| std::env::VarError::NotPresent)) {
+        for (kind, name) in [(ObserverKind::Phase, "phase"), (ObserverKind::Svr, "svr")] {
+            let mut cfg = CpgConfig::default();
+            cfg.observer.kind = kind;
+            let mut g = Generator::new(&m, &cfg).expect("generator");
+            group.bench_function(format!("learnt_model_{name}"), |b| b.iter(|| black_box(g.tick(black_box(dt))[0])));
+        }
+    } else if !shared.exists() {
+        eprintln!("SKIPPED: learnt-model benchmark (set SYNERGAIT_BENCH_MODEL=model.toml)");
+    }
+    group.finish();
+}
+
+criterion_group!(benches, bench);
+criterion_main!(benches);
