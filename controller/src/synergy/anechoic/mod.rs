@@ -233,8 +233,12 @@ fn iterate(prob: &Problem, run: &mut Run, until: usize, opts: &AnechoicOptions, 
     let tables_for = |p: &Params| SearchTables::new(prob, p, exhaustive_points, prob.spec.samples, opts.exhaustive_max_sources);
     while !run.converged && run.it < until.min(opts.max_iterations) {
         run.it += 1;
-        let start = if opts.extrapolation > 0.0 { Some(run.p.clone()) } else { None };
-        sources::update_sources(prob, &mut run.p);
+        let start = if opts.extrapolation > 0.0 && run.it > 1 { Some(run.p.clone()) } else { None };
+        if run.it > 1 {
+            // rows first: a start's weights come from NMF, PCA or (for the new source of a warm
+            // start) are zero, and a source with zero weights would be zeroed by this step
+            sources::update_sources(prob, &mut run.p);
+        }
         let do_search = run.searching && (run.it == 1 || run.it % opts.search_every.max(1) == 0);
         let before = run.err;
         let mut new_err = if do_search {
@@ -319,6 +323,11 @@ pub fn fit(spec: &Spectrum, groups: &Groups, n: usize, previous: Option<&Anechoi
     });
     for idx in 0..count {
         progress(Progress { n, start: idx, starts: count });
+    }
+    if std::env::var_os("SYNERGAIT_DEBUG_FIT").is_some() {
+        for r in &runs {
+            eprintln!("n={n} start {}: E={:.6e} after {} its, {} searches", r.name, r.err, r.it, r.searches);
+        }
     }
     let best = runs.iter().enumerate().min_by(|a, b| a.1.err.total_cmp(&b.1.err)).map_or(0, |(i, _)| i);
     let mut run = runs.swap_remove(best);
