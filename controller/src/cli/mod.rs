@@ -8,6 +8,7 @@ pub mod emulate;
 pub mod evaluate;
 pub mod inputs;
 pub mod learn;
+pub mod sync;
 
 /// synergait: humanoid gaits learned from demonstrations, generated online by coupled oscillators.
 #[derive(Debug, Parser)]
@@ -31,6 +32,8 @@ pub enum Command {
     Emulate(emulate::EmulateArgs),
     /// Errors against a demonstration: offline model, online CPG + observers, eq. 17 follower.
     Evaluate(evaluate::EvaluateArgs),
+    /// Synchronise N robots' gaits through their leading oscillators; cycles to lock, α sweep.
+    Sync(sync::SyncArgs),
 }
 
 /// Run a parsed command line.
@@ -41,5 +44,6 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Bus(a) => bus::run(a),
         Command::Emulate(a) => emulate::run(a),
         Command::Evaluate(a) => evaluate::run(a),
+        Command::Sync(a) => sync::run(a),
     }
 }

@@ -69,7 +69,7 @@ pub struct OscillatorConfig {
 
 impl Default for OscillatorConfig {
     fn default() -> Self {
-        OscillatorConfig { lambda: 1.0, k: 1.0, alpha: 1.0, max_step_s: 0.004, omega0_rad_s: BTreeMap::new() }
+        OscillatorConfig { lambda: 1.0, k: 1.0, alpha: 2.0, max_step_s: 0.004, omega0_rad_s: BTreeMap::new() }
     }
 }
 
@@ -175,7 +175,7 @@ pub struct CouplingConfig {
 
 impl Default for CouplingConfig {
     fn default() -> Self {
-        CouplingConfig { topology: Topology::Symmetric, strength: 1.0, unit: 0, start_s: 1.0 }
+        CouplingConfig { topology: Topology::Leader, strength: 12.0, unit: 0, start_s: 1.0 }
     }
 }
 
@@ -312,8 +312,7 @@ mod tests {
     fn shipped_default_parses_and_equals_builtin_defaults_where_documented() {
         let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("..").join(DEFAULT_PATH);
         let c = CpgConfig::load(&p).expect("default config");
-        assert_eq!(c.observer.kind, ObserverKind::Phase);
-        assert!(c.oscillator.lambda > 0.0);
+        assert_eq!(c, CpgConfig::default(), "config/gaits/default-cpg.toml and CpgConfig::default() agree");
     }
 
     #[test]

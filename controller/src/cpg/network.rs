@@ -31,7 +31,7 @@ pub struct Network {
     params: Vec<VdpParams>,
     alpha: Vec<f64>,
     edges: Vec<(usize, usize, f64)>,
-    external_on: bool,
+    external_gain: f64,
     state: Vec<VdpState>,
     safe: Vec<VdpState>,
     k1: Vec<VdpState>,
@@ -46,7 +46,7 @@ pub struct Network {
 }
 
 /// Derivative of the whole network into `out` (no allocation).
-fn deriv(robots: usize, units: usize, params: &[VdpParams], alpha: &[f64], edges: &[(usize, usize, f64)], ext: bool, s: &[VdpState], out: &mut [VdpState]) {
+fn deriv(robots: usize, units: usize, params: &[VdpParams], alpha: &[f64], edges: &[(usize, usize, f64)], ext: f64, s: &[VdpState], out: &mut [VdpState]) {
     for r in 0..robots {
         let base = r * units;
         let mut vsum = 0.0;
@@ -60,9 +60,9 @@ fn deriv(robots: usize, units: usize, params: &[VdpParams], alpha: &[f64], edges
             out[i] = VdpState { y: s[i].v, v: params[i].accel(s[i], u) };
         }
     }
-    if ext {
+    if ext != 0.0 {
         for &(from, to, k) in edges {
-            out[to].v += k * (s[from].v - s[to].v);
+            out[to].v += ext * k * (s[from].v - s[to].v);
         }
     }
 }
@@ -87,7 +87,7 @@ impl Network {
             params: vec![params; n],
             alpha: vec![alpha; robots],
             edges,
-            external_on: true,
+            external_gain: 1.0,
             state: vec![safe; n],
             safe: vec![safe; n],
             k1: z.clone(),
@@ -153,7 +153,11 @@ impl Network {
     }
     /// Switch the coupling between robots on or off (inside robots it stays on).
     pub fn set_external(&mut self, on: bool) {
-        self.external_on = on;
+        self.external_gain = if on { 1.0 } else { 0.0 };
+    }
+    /// Scale every edge between robots by `gain` (clamped to `[0, 1]`; e.g. a smooth onset).
+    pub fn set_external_gain(&mut self, gain: f64) {
+        self.external_gain = if gain.is_finite() { gain.clamp(0.0, 1.0) } else { 0.0 };
     }
     /// Faults detected so far.
     pub fn fault_count(&self) -> u64 {
@@ -173,7 +177,7 @@ impl Network {
     }
 
     fn rk4(&mut self, h: f64) {
-        let (r, u, e) = (self.robots, self.units, self.external_on);
+        let (r, u, e) = (self.robots, self.units, self.external_gain);
         deriv(r, u, &self.params, &self.alpha, &self.edges, e, &self.state, &mut self.k1);
         for i in 0..self.state.len() {
             self.tmp[i] = VdpState { y: self.state[i].y + 0.5 * h * self.k1[i].y, v: self.state[i].v + 0.5 * h * self.k1[i].v };

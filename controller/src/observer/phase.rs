@@ -111,15 +111,32 @@ impl PhaseObserver {
                 for i in 0..c {
                     let o = (d * c + i) * n + j;
                     let cf = &self.coef[o * kk..(o + 1) * kk];
-                    let mut acc = 0.0;
-                    for ((a, b), (cs, sn)) in cf.iter().zip(self.cos_k.iter().zip(&self.sin_k)) {
-                        acc += a * cs - b * sn;
-                    }
-                    out[o] = g * acc;
+                    out[o] = g * dot_harmonics(cf, &self.cos_k, &self.sin_k);
                 }
             }
         }
     }
+}
+
+/// `Σ_k A_k cos_k − B_k sin_k` with four independent accumulators (breaks the add latency
+/// chain so the loop pipelines).
+#[inline]
+fn dot_harmonics(cf: &[(f64, f64)], cos_k: &[f64], sin_k: &[f64]) -> f64 {
+    let n = cf.len().min(cos_k.len()).min(sin_k.len());
+    let (cf, cos_k, sin_k) = (&cf[..n], &cos_k[..n], &sin_k[..n]);
+    let mut acc = [0.0f64; 4];
+    let chunks = n / 4;
+    for c in 0..chunks {
+        for l in 0..4 {
+            let k = 4 * c + l;
+            acc[l] += cf[k].0 * cos_k[k] - cf[k].1 * sin_k[k];
+        }
+    }
+    let mut tail = 0.0;
+    for k in 4 * chunks..n {
+        tail += cf[k].0 * cos_k[k] - cf[k].1 * sin_k[k];
+    }
+    (acc[0] + acc[1]) + (acc[2] + acc[3]) + tail
 }
 
 #[cfg(test)]

@@ -76,6 +76,25 @@ pub struct RbfObserver {
     pub training_error: f64,
 }
 
+/// Dot product with four independent accumulators.
+#[inline]
+fn dot4(a: &[f64], b: &[f64]) -> f64 {
+    let n = a.len().min(b.len());
+    let (a, b) = (&a[..n], &b[..n]);
+    let mut acc = [0.0f64; 4];
+    let chunks = n / 4;
+    for c in 0..chunks {
+        for l in 0..4 {
+            acc[l] += a[4 * c + l] * b[4 * c + l];
+        }
+    }
+    let mut tail = 0.0;
+    for k in 4 * chunks..n {
+        tail += a[k] * b[k];
+    }
+    (acc[0] + acc[1]) + (acc[2] + acc[3]) + tail
+}
+
 fn kernel(gamma: f64, a: (f64, f64), b: (f64, f64)) -> f64 {
     let (dx, dy) = (a.0 - b.0, a.1 - b.1);
     (-gamma * (dx * dx + dy * dy)).exp()
@@ -269,11 +288,7 @@ impl RbfObserver {
                 for i in 0..c {
                     let o = d * c + i;
                     let cf = &self.coef[j][o * nt..(o + 1) * nt];
-                    let mut acc = self.offset[j][o];
-                    for (a, b) in cf.iter().zip(&self.kappa) {
-                        acc += a * b;
-                    }
-                    out[o * n + j] = acc;
+                    out[o * n + j] = self.offset[j][o] + dot4(cf, &self.kappa);
                 }
             }
         }
