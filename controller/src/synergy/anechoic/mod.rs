@@ -67,7 +67,7 @@ pub struct AnechoicOptions {
 impl Default for AnechoicOptions {
     fn default() -> Self {
         AnechoicOptions {
-            max_iterations: 300,
+            max_iterations: 150,
             tolerance: 1e-7,
             search_every: 10,
             search_min_gain: 1e-5,
@@ -292,7 +292,11 @@ pub fn fit(spec: &Spectrum, groups: &Groups, n: usize, previous: Option<&Anechoi
     if let Some(prev) = previous.filter(|f| f.n + 1 == n) {
         starts.push(("warm".into(), init::from_previous(&prob, &params_of(prev))));
     }
-    for s in 0..opts.nmf_seeds {
+    // with a warm start beyond the exhaustive range, one NMF start is enough (the warm start
+    // wins there on the shared clips); below it every configured seed runs
+    let warm = previous.is_some_and(|f| f.n + 1 == n);
+    let nmf_seeds = if warm && n > opts.exhaustive_max_sources { opts.nmf_seeds.min(1) } else { opts.nmf_seeds };
+    for s in 0..nmf_seeds {
         starts.push((format!("nmf#{s}"), init::from_nmf(&prob, n, opts.nmf_iterations, opts.seed.wrapping_add(s as u64))));
     }
     if opts.pca_start {
