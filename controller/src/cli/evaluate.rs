@@ -235,6 +235,9 @@ pub fn run(a: EvaluateArgs) -> anyhow::Result<()> {
     let (demo, _) = load_hashed(&a.demo, &opts)?;
     anyhow::ensure!(demo.clip.channel_names == model.channels, "{}: channels differ from the model's", a.demo.display());
     let cycle = demo.average_cycle(model.samples_per_cycle)?;
+    for w in Generator::new(&model, &cfg)?.stability_warnings() {
+        eprintln!("warning: {w}");
+    }
     let rep = evaluate(&model, &cfg, &cycle.data, style, a.tick_hz, a.transient_cycles, a.cycles)?;
     if a.json {
         println!("{}", serde_json::to_string(&rep)?);

@@ -102,6 +102,10 @@ pub struct ObserverConfig {
     pub amplitude_gain_max: f64,
     /// Harmonics of the sources kept online (`0`: all of the model's). Allowed `[0, 1000]`.
     pub max_harmonics: usize,
+    /// Phase observer: the highest harmonics are dropped while the dropped share of every
+    /// source's energy stays below this (1e-7 → RMS error ≤ 3·10⁻⁴ of the source RMS; 0 keeps
+    /// all). Allowed `[0, 0.01]`.
+    pub harmonic_energy_tol: f64,
     /// SVR box constraint C (standardised targets). Allowed `(0, 1e6]`.
     pub svr_c: f64,
     /// SVR insensitivity ε, in units of the target's standard deviation. Allowed `[0, 1)`.
@@ -121,6 +125,7 @@ impl Default for ObserverConfig {
             lut_size: 1024,
             amplitude_gain_max: 1.5,
             max_harmonics: 0,
+            harmonic_energy_tol: 1e-7,
             svr_c: 100.0,
             svr_epsilon: 0.005,
             rbf_gamma: 2.0,
@@ -271,6 +276,7 @@ impl CpgConfig {
         int("observer.lut_size", b.lut_size, 64, 65536)?;
         closed("observer.amplitude_gain_max", b.amplitude_gain_max, 0.0, 10.0)?;
         int("observer.max_harmonics", b.max_harmonics, 0, 1000)?;
+        closed("observer.harmonic_energy_tol", b.harmonic_energy_tol, 0.0, 0.01)?;
         open_closed("observer.svr_c", b.svr_c, 0.0, 1e6)?;
         if !(b.svr_epsilon.is_finite() && (0.0..1.0).contains(&b.svr_epsilon)) {
             return Err(err("observer.svr_epsilon", b.svr_epsilon.to_string(), "[0, 1)"));

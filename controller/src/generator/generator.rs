@@ -119,7 +119,7 @@ impl Generator {
         let targets = ObserverTargets::from_model(model);
         let b = &cfg.observer;
         let observer = match b.kind {
-            ObserverKind::Phase => Observer::Phase(PhaseObserver::new(&cycle, &targets, b.lut_size, b.max_harmonics, b.amplitude_gain_max)),
+            ObserverKind::Phase => Observer::Phase(PhaseObserver::new(&cycle, &targets, b.lut_size, b.max_harmonics, b.harmonic_energy_tol, b.amplitude_gain_max)),
             ObserverKind::Svr => Observer::Rbf(RbfObserver::train(&cycle, b.training_samples, &targets, b.rbf_gamma, RbfTrainer::Svr { c: b.svr_c, epsilon: b.svr_epsilon }, b.ridge, b.lut_size)?),
             ObserverKind::KernelRidge => Observer::Rbf(RbfObserver::train(&cycle, b.training_samples, &targets, b.rbf_gamma, RbfTrainer::KernelRidge { mu: b.ridge }, b.ridge, b.lut_size)?),
         };

@@ -147,7 +147,7 @@ fn non_finite_state_falls_back_and_is_reported() {
 #[test]
 fn kicked_oscillator_returns_and_output_stays_bounded() {
     let m = synthetic_model();
-    for kind in [ObserverKind::Phase, ObserverKind::KernelRidge] {
+    for kind in [ObserverKind::Phase, ObserverKind::Svr, ObserverKind::KernelRidge] {
         let mut g = Generator::new(&m, &cfg(kind)).unwrap();
         for _ in 0..500 {
             g.tick(0.004);

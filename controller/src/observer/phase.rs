@@ -22,8 +22,10 @@ pub struct PhaseObserver {
     channels: usize,
     sets: usize,
     harmonics: usize,
-    /// Rotated coefficients `(A, B)` per `((d·C + i)·n + j)·K + k`.
-    coef: Vec<(f64, f64)>,
+    /// Rotated cosine coefficients `A` per `((d·C + i)·n + j)·K + k`.
+    coef_a: Vec<f64>,
+    /// Rotated sine coefficients `B`, same layout.
+    coef_b: Vec<f64>,
     cos_k: Vec<f64>,
     sin_k: Vec<f64>,
     gain_max: f64,
@@ -31,22 +33,37 @@ pub struct PhaseObserver {
 
 impl PhaseObserver {
     /// Build from a limit cycle (phase 0 at its first state), the targets, a table of `bins`
-    /// bins, at most `max_harmonics` harmonics (0 = all) and the off-cycle gain limit.
-    pub fn new(cycle: &LimitCycle, targets: &ObserverTargets, bins: usize, max_harmonics: usize, gain_max: f64) -> PhaseObserver {
+    /// bins, at most `max_harmonics` harmonics (0 = all), dropping the highest harmonics while
+    /// their share of every source's energy stays below `energy_tol` (0 = keep all), and the
+    /// off-cycle gain limit.
+    pub fn new(cycle: &LimitCycle, targets: &ObserverTargets, bins: usize, max_harmonics: usize, energy_tol: f64, gain_max: f64) -> PhaseObserver {
         let n = targets.n_sources();
         let c = targets.channels();
         let sets = targets.delay_sets();
         let kmodel = targets.sources.iter().map(|s| s.0.len()).max().unwrap_or(0);
-        // Trailing harmonics with no energy are dropped.
+        let energy = |j: usize, k: usize| {
+            let (re, im) = &targets.sources[j];
+            re.get(k).map_or(0.0, |v| v * v) + im.get(k).map_or(0.0, |v| v * v)
+        };
+        // Smallest K whose dropped tail is below the tolerance for every source.
         let mut k_eff = 0;
-        for k in 0..kmodel {
-            let e: f64 = targets.sources.iter().map(|(re, im)| re.get(k).map_or(0.0, |v| v * v) + im.get(k).map_or(0.0, |v| v * v)).sum();
-            if e > 1e-20 {
-                k_eff = k + 1;
+        for j in 0..n {
+            let total: f64 = (0..kmodel).map(|k| energy(j, k)).sum();
+            let mut tail = 0.0;
+            let mut keep = kmodel;
+            while keep > 0 {
+                let e = energy(j, keep - 1);
+                if tail + e > energy_tol * total || (energy_tol == 0.0 && e > 0.0) {
+                    break;
+                }
+                tail += e;
+                keep -= 1;
             }
+            k_eff = k_eff.max(keep);
         }
         let harmonics = if max_harmonics > 0 { k_eff.min(max_harmonics) } else { k_eff };
-        let mut coef = Vec::with_capacity(sets * c * n * harmonics);
+        let mut coef_a = Vec::with_capacity(sets * c * n * harmonics);
+        let mut coef_b = Vec::with_capacity(sets * c * n * harmonics);
         for d in 0..sets {
             for i in 0..c {
                 for j in 0..n {
@@ -55,12 +72,13 @@ impl PhaseObserver {
                     for k in 0..harmonics {
                         let (a, b) = (re.get(k).copied().unwrap_or(0.0), im.get(k).copied().unwrap_or(0.0));
                         let (s, cs) = (2.0 * std::f64::consts::PI * (k + 1) as f64 * delta).sin_cos();
-                        coef.push((a * cs + b * s, b * cs - a * s));
+                        coef_a.push(a * cs + b * s);
+                        coef_b.push(b * cs - a * s);
                     }
                 }
             }
         }
-        PhaseObserver { table: PhaseTable::new(cycle, bins), n, channels: c, sets, harmonics, coef, cos_k: vec![0.0; harmonics], sin_k: vec![0.0; harmonics], gain_max }
+        PhaseObserver { table: PhaseTable::new(cycle, bins), n, channels: c, sets, harmonics, coef_a, coef_b, cos_k: vec![0.0; harmonics], sin_k: vec![0.0; harmonics], gain_max }
     }
 
     /// Output length `sets · C · n`.
@@ -110,31 +128,31 @@ impl PhaseObserver {
                 }
                 for i in 0..c {
                     let o = (d * c + i) * n + j;
-                    let cf = &self.coef[o * kk..(o + 1) * kk];
-                    out[o] = g * dot_harmonics(cf, &self.cos_k, &self.sin_k);
+                    let r = o * kk..(o + 1) * kk;
+                    out[o] = g * dot_harmonics(&self.coef_a[r.clone()], &self.coef_b[r], &self.cos_k, &self.sin_k);
                 }
             }
         }
     }
 }
 
-/// `Σ_k A_k cos_k − B_k sin_k` with four independent accumulators (breaks the add latency
-/// chain so the loop pipelines).
+/// `Σ_k A_k cos_k − B_k sin_k` with four independent accumulators over contiguous slices (breaks
+/// the add latency chain and lets the loop vectorise).
 #[inline]
-fn dot_harmonics(cf: &[(f64, f64)], cos_k: &[f64], sin_k: &[f64]) -> f64 {
-    let n = cf.len().min(cos_k.len()).min(sin_k.len());
-    let (cf, cos_k, sin_k) = (&cf[..n], &cos_k[..n], &sin_k[..n]);
+fn dot_harmonics(a: &[f64], b: &[f64], cos_k: &[f64], sin_k: &[f64]) -> f64 {
+    let n = a.len().min(b.len()).min(cos_k.len()).min(sin_k.len());
+    let (a, b, cs, sn) = (&a[..n], &b[..n], &cos_k[..n], &sin_k[..n]);
     let mut acc = [0.0f64; 4];
-    let chunks = n / 4;
-    for c in 0..chunks {
+    let (ca, cb, cc, cd) = (a.chunks_exact(4), b.chunks_exact(4), cs.chunks_exact(4), sn.chunks_exact(4));
+    let (ra, rb, rc, rd) = (ca.remainder(), cb.remainder(), cc.remainder(), cd.remainder());
+    for (((x, y), c), s) in ca.zip(cb).zip(cc).zip(cd) {
         for l in 0..4 {
-            let k = 4 * c + l;
-            acc[l] += cf[k].0 * cos_k[k] - cf[k].1 * sin_k[k];
+            acc[l] += x[l] * c[l] - y[l] * s[l];
         }
     }
     let mut tail = 0.0;
-    for k in 4 * chunks..n {
-        tail += cf[k].0 * cos_k[k] - cf[k].1 * sin_k[k];
+    for k in 0..ra.len() {
+        tail += ra[k] * rc[k] - rb[k] * rd[k];
     }
     (acc[0] + acc[1]) + (acc[2] + acc[3]) + tail
 }
@@ -156,7 +174,7 @@ pub(crate) mod tests {
         let p = VdpParams { lambda: 1.0, k: 1.0, omega0: 5.8 };
         let cyc = LimitCycle::measure(p, 2048).unwrap();
         let t = targets();
-        let mut obs = PhaseObserver::new(&cyc, &t, 4096, 0, 1.5);
+        let mut obs = PhaseObserver::new(&cyc, &t, 4096, 0, 0.0, 1.5);
         let mut out = vec![0.0; obs.out_len()];
         let mut worst: f64 = 0.0;
         for q in (0..2048).step_by(7) {
@@ -169,7 +187,11 @@ pub(crate) mod tests {
                 }
             }
         }
-        assert!(worst < 2e-3, "phase observer error on the cycle {worst}");
+        assert!(worst < 1e-4, "phase observer error on the cycle {worst}");
+        assert_eq!(obs.harmonics(), 3);
+        // Energy-based truncation: harmonic 3 holds more than 1e-3 of source 2's energy.
+        assert_eq!(PhaseObserver::new(&cyc, &t, 64, 0, 1e-3, 1.5).harmonics(), 3);
+        assert_eq!(PhaseObserver::new(&cyc, &t, 64, 2, 0.0, 1.5).harmonics(), 2);
     }
 
     #[test]
@@ -180,7 +202,7 @@ pub(crate) mod tests {
         let p2 = VdpParams { lambda: 1.0 * w2 / 5.8, k: 1.0, omega0: w2 };
         let cyc2 = LimitCycle::measure(p2, 512).unwrap();
         let t = targets();
-        let mut obs = PhaseObserver::new(&cyc, &t, 2048, 0, 1.5);
+        let mut obs = PhaseObserver::new(&cyc, &t, 2048, 0, 0.0, 1.5);
         let mut out = vec![0.0; obs.out_len()];
         for q in (0..512).step_by(13) {
             let s = cyc2.states[q];
@@ -195,7 +217,7 @@ pub(crate) mod tests {
         let p = VdpParams { lambda: 1.0, k: 1.0, omega0: 5.8 };
         let cyc = LimitCycle::measure(p, 256).unwrap();
         let t = targets();
-        let mut obs = PhaseObserver::new(&cyc, &t, 1024, 0, 1.5);
+        let mut obs = PhaseObserver::new(&cyc, &t, 1024, 0, 0.0, 1.5);
         let mut out = vec![0.0; obs.out_len()];
         let bound: f64 = t.sources.iter().map(|(a, b)| a.iter().chain(b).map(|v| v.abs()).sum::<f64>()).fold(0.0, f64::max) * 1.5;
         for s in [VdpState { y: 50.0, v: -900.0 }, VdpState { y: 0.0, v: 0.0 }, VdpState { y: 1e-9, v: -1e-9 }, VdpState { y: -3.0, v: 1.0 }] {
