@@ -108,3 +108,22 @@ fn every_subcommand_has_help() {
         assert!(text.contains("Usage: synergait"), "{sub}: {text}");
     }
 }
+
+#[test]
+fn compare_clip_uses_the_whole_clip_at_the_common_rate() {
+    let dir = tempfile::tempdir().unwrap();
+    let csv = dir.path().join("gait.csv");
+    write_gait_csv(&csv);
+    let out = bin().args(["compare", "--clip", "--max-sources", "2", "--json"]).arg(&csv).output().unwrap();
+    assert!(out.status.success(), "stderr: {}", String::from_utf8_lossy(&out.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("one JSON object");
+    // 8 s at 100 Hz resampled to 120 Hz
+    let frames = v["frames"].as_u64().unwrap();
+    assert!((955..=961).contains(&frames), "frames {frames}");
+    assert_eq!(v["rate_hz"].as_f64().unwrap(), 120.0);
+    let an = v["quality"]["anechoic"].as_array().unwrap();
+    assert!(an[1].as_f64().unwrap() > 0.8, "a periodic clip is well fitted by 2 delayed sources: {v}");
+    // --cycle and --clip exclude each other
+    let out = bin().args(["compare", "--clip", "--cycle"]).arg(&csv).output().unwrap();
+    assert!(!out.status.success());
+}

@@ -44,7 +44,7 @@ pub struct AnechoicOptions {
     pub search_min_gain: f64,
     /// Largest number of sources searched exhaustively on a delay grid.
     pub exhaustive_max_sources: usize,
-    /// Grid points per cycle of the exhaustive search for 3 sources (0: `T`, one per sample).
+    /// Grid points per cycle of the exhaustive search for 3 sources (0: one per sample, at most 128).
     pub exhaustive_points_3: usize,
     /// Random starts of the coordinate search for more sources than `exhaustive_max_sources`.
     pub random_starts: usize,
@@ -227,7 +227,7 @@ struct Run {
 /// 3-source delay grid of half the resolution (8× cheaper), enough to rank the starts.
 fn iterate(prob: &Problem, run: &mut Run, until: usize, opts: &AnechoicOptions, screening: bool) {
     let search_opts = SearchOptions { exhaustive_max: opts.exhaustive_max_sources, random_starts: if run.searches == 0 { opts.random_starts } else { 0 }, passes: 3 };
-    let full = if opts.exhaustive_points_3 == 0 { prob.spec.samples } else { opts.exhaustive_points_3 };
+    let full = if opts.exhaustive_points_3 == 0 { prob.spec.samples.min(128) } else { opts.exhaustive_points_3 };
     let pts3 = if screening { (full / 2).max(8) } else { full };
     let exhaustive_points = if run.p.n == 3 { pts3 } else { prob.spec.samples };
     let tables_for = |p: &Params| SearchTables::new(prob, p, exhaustive_points, prob.spec.samples, opts.exhaustive_max_sources);
