@@ -268,3 +268,62 @@ impl SynergyModel {
         Ok(())
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn tiny() -> SynergyModel {
+        SynergyModel {
+            format: FORMAT.into(),
+            units: "rad".into(),
+            joints: vec!["l_knee".into()],
+            channels: vec!["l_knee.x".into(), "l_knee.y".into()],
+            samples_per_cycle: 100,
+            per_style_delays: false,
+            sources: vec![SourceSignal { re: vec![1.0, 0.0], im: vec![0.0, 0.0] }],
+            delays_cycles: vec![vec![0.0], vec![0.25]],
+            styles: vec![Style { name: "neutral".into(), period_s: 1.0, means: vec![0.1, 0.0], weights: vec![vec![1.0], vec![0.5]], quality: 1.0, phase_offset_cycles: 0.0 }],
+            quality: 1.0,
+            inputs: vec![],
+        }
+    }
+
+    #[test]
+    fn channels_follow_the_documented_convention() {
+        let m = tiny();
+        // s(φ) = cos 2πφ; channel 1 is delayed by a quarter cycle: 0.5·cos(2π(φ − ¼)) = 0.5·sin 2πφ
+        assert!((m.channel(0, 0, 0.0) - 1.1).abs() < 1e-12);
+        assert!((m.channel(0, 1, 0.25) - 0.5).abs() < 1e-12);
+        assert_eq!(joint_of("l_knee.z"), "l_knee");
+        assert_eq!(joint_of("l_knee"), "l_knee");
+    }
+
+    #[test]
+    fn round_trips_through_toml_and_json() {
+        let dir = tempfile::tempdir().unwrap();
+        for name in ["m.toml", "m.json"] {
+            let p = dir.path().join(name);
+            tiny().save(&p).unwrap();
+            assert_eq!(SynergyModel::load(&p).unwrap(), tiny());
+        }
+    }
+
+    #[test]
+    fn inconsistent_files_name_the_field() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("bad.toml");
+        let mut m = tiny();
+        m.styles[0].weights.pop();
+        m.save(&p).unwrap();
+        let e = SynergyModel::load(&p).unwrap_err().to_string();
+        assert!(e.contains("bad.toml") && e.contains("styles[0].weights"), "{e}");
+        std::fs::write(&p, "format = \"synergait-model/1\"\nunits = 3\n").unwrap();
+        let e = SynergyModel::load(&p).unwrap_err().to_string();
+        assert!(e.contains("bad.toml") && e.contains("line 2"), "{e}");
+        let mut m = tiny();
+        m.styles[0].period_s = -1.0;
+        m.save(&p).unwrap();
+        assert!(SynergyModel::load(&p).unwrap_err().to_string().contains("period_s"));
+    }
+}
