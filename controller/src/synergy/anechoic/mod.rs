@@ -151,7 +151,10 @@ fn fit_of(prob: &Problem, p: &Params, error: f64, start: String, iterations: usi
 
 /// Fit one group (local step, or global search if `search` is given) from the parameters `p`;
 /// returns its error and its new delays and weights.
-fn fit_group(prob: &Problem, p: &Params, c: usize, search: Option<(&SearchTables, &SearchOptions)>, seed: u64) -> (f64, (Vec<f64>, Vec<f64>)) {
+/// A group's error and its (delays, weights).
+type GroupResult = (f64, (Vec<f64>, Vec<f64>));
+
+fn fit_group(prob: &Problem, p: &Params, c: usize, search: Option<(&SearchTables, &SearchOptions)>, seed: u64) -> GroupResult {
     let k = prob.k();
     let mut g = GroupFit::new(prob, p, c);
     if let Some((tables, opts)) = search {
@@ -179,7 +182,7 @@ fn sweep_rows(prob: &Problem, p: &mut Params, search: Option<(&SearchTables, &Se
     let groups = prob.groups.len();
     let seed: u64 = rand::Rng::random(rng);
     let snapshot = p.clone();
-    let mut results: Vec<Option<(f64, (Vec<f64>, Vec<f64>))>> = vec![None; groups];
+    let mut results: Vec<Option<GroupResult>> = vec![None; groups];
     let workers = if search.is_some() { std::thread::available_parallelism().map_or(1, |v| v.get()).clamp(1, 2) } else { 1 };
     if workers > 1 {
         let chunk = groups.div_ceil(workers);
@@ -239,7 +242,7 @@ fn iterate(prob: &Problem, run: &mut Run, until: usize, opts: &AnechoicOptions, 
             // start) are zero, and a source with zero weights would be zeroed by this step
             sources::update_sources(prob, &mut run.p);
         }
-        let do_search = run.searching && (run.it == 1 || run.it % opts.search_every.max(1) == 0);
+        let do_search = run.searching && (run.it == 1 || run.it.is_multiple_of(opts.search_every.max(1)));
         let before = run.err;
         let mut new_err = if do_search {
             let so = SearchOptions { random_starts: if run.searches == 0 { search_opts.random_starts } else { 0 }, ..search_opts };

@@ -127,12 +127,13 @@ impl<'p, 'a> GroupFit<'p, 'a> {
     /// source `j`, into `z` (`rows × K`).
     pub fn residual_correlation(&self, p: &Params, j: usize, z: &mut [Complex64]) {
         let (n, k) = (self.n, self.k);
+        let (a, s) = (&self.a[j * k..(j + 1) * k], &p.s[j * k..(j + 1) * k]);
         for (r, &i) in self.rows.iter().enumerate() {
             let x = self.prob.spec.row(i);
             let wj = self.w[r * n + j];
-            for kk in 0..k {
-                let res = x[kk] - self.f[r * k + kk] + wj * self.a[j * k + kk];
-                z[r * k + kk] = res * p.s[j * k + kk].conj();
+            let f = &self.f[r * k..(r + 1) * k];
+            for (kk, zk) in z[r * k..(r + 1) * k].iter_mut().enumerate() {
+                *zk = (x[kk] - f[kk] + wj * a[kk]) * s[kk].conj();
             }
         }
     }
@@ -142,16 +143,22 @@ impl<'p, 'a> GroupFit<'p, 'a> {
     pub fn apply_coordinate(&mut self, p: &Params, j: usize, tau: f64, z: &[Complex64]) {
         let (n, k) = (self.n, self.k);
         let norm2 = self.s_norm2[j].max(1e-300);
-        let old_a: Vec<Complex64> = self.a[j * k..(j + 1) * k].to_vec();
+        // take the old contribution of source j out of every row's model, move the source, put
+        // the new contribution in
+        for r in 0..self.rows.len() {
+            let w_old = self.w[r * n + j];
+            for (f, a) in self.f[r * k..(r + 1) * k].iter_mut().zip(&self.a[j * k..(j + 1) * k]) {
+                *f -= w_old * a;
+            }
+        }
         self.tau[j] = tau;
         self.refresh_source(p, j);
         for r in 0..self.rows.len() {
             let (c, _, _) = corr_derivs(&self.prob.omega, &z[r * k..(r + 1) * k], tau);
             let w_new = c / norm2;
-            let w_old = self.w[r * n + j];
             self.w[r * n + j] = w_new;
-            for kk in 0..k {
-                self.f[r * k + kk] += w_new * self.a[j * k + kk] - w_old * old_a[kk];
+            for (f, a) in self.f[r * k..(r + 1) * k].iter_mut().zip(&self.a[j * k..(j + 1) * k]) {
+                *f += w_new * a;
             }
         }
     }
