@@ -74,7 +74,7 @@ pub struct SyncArgs {
     #[arg(long, value_name = "ALPHA")]
     pub strength: Option<f64>,
     /// Strengths of the sweep table (comma-separated, 1/s); empty: no sweep.
-    #[arg(long, default_value = "0.05,0.1,0.2,0.5,1,2,4", value_name = "A,B,…")]
+    #[arg(long, default_value = "0.5,1,2,4,8,12,16,24", value_name = "A,B,…")]
     pub sweep: String,
     /// Random seed of the initial phases.
     #[arg(long, default_value_t = 1)]
@@ -111,8 +111,8 @@ pub struct SyncResult {
     pub max_cycles_to_lock: Option<f64>,
     /// Every robot locked.
     pub locked: bool,
-    /// RMS jerk of the joint targets over all robots during the first 3 cycles after the
-    /// onset, rad/s³.
+    /// RMS jerk (third difference) of the joint targets of the driven robots (all but the
+    /// leader for leader/chain graphs) during the first 3 cycles after the onset, rad/s³.
     pub transient_jerk_rad_s3: f64,
     /// RMS jerk over the last 2 cycles, rad/s³.
     pub steady_jerk_rad_s3: f64,
@@ -183,17 +183,19 @@ pub fn run_sync(model: &SynergyModel, cfg: &CpgConfig, robots: usize, o: SyncOpt
         let since = (t - t0) / period;
         if q >= 3 {
             let mut acc = 0.0;
-            for i in 0..c * robots {
-                let j3 = (hist[0][i] - 3.0 * hist[1][i] + 3.0 * hist[2][i] - hist[3][i]) / (o.dt * o.dt * o.dt);
+            // Driven robots only: the leader of a leader/chain graph walks undisturbed.
+            let first = if matches!(o.topology, Topology::Leader | Topology::Chain) && robots > 1 { c } else { 0 };
+            for (((a, b), cc), d) in hist[0].iter().zip(&hist[1]).zip(&hist[2]).zip(&hist[3]).skip(first) {
+                let j3 = (a - 3.0 * b + 3.0 * cc - d) / (o.dt * o.dt * o.dt);
                 acc += j3 * j3;
             }
             if since <= 3.0 {
                 jt += acc;
-                nt += c * robots;
+                nt += c * robots - first;
             }
             if since >= o.cycles as f64 - 2.0 {
                 js += acc;
-                ns += c * robots;
+                ns += c * robots - first;
             }
         }
         let phases: Vec<f64> = (0..robots).map(|r| g.phase(r, unit)).collect();
@@ -225,7 +227,7 @@ pub fn run_sync(model: &SynergyModel, cfg: &CpgConfig, robots: usize, o: SyncOpt
     // A robot counts as locked if its last violation is at least 2 cycles before the end.
     let cycles_to_lock: Vec<Option<f64>> = last_bad.iter().map(|b| b.filter(|&c| c <= o.cycles as f64 - 2.0)).collect();
     let locked = cycles_to_lock.iter().all(Option::is_some);
-    let max_cycles_to_lock = if locked { cycles_to_lock.iter().flatten().cloned().fold(Some(0.0), |a, b| a.map(|a: f64| a.max(b))) } else { None };
+    let max_cycles_to_lock = if locked { Some(cycles_to_lock.iter().flatten().cloned().fold(0.0, f64::max)) } else { None };
     Ok(SyncResult {
         robots,
         cycles_to_lock,

@@ -95,13 +95,11 @@ pub fn stability_warnings(lambda: f64, k: f64, units: usize, alpha: f64, robots:
     // Symmetric part between robots.
     let mut lap = DMatrix::<f64>::zeros(robots, robots);
     let mut incoming = vec![0.0; robots];
-    let mut outgoing = vec![0.0; robots];
     for e in &graph.edges {
         if e.from_robot >= robots || e.to_robot >= robots || e.from_robot == e.to_robot {
             continue;
         }
         incoming[e.to_robot] += e.strength;
-        outgoing[e.from_robot] += e.strength;
         let s = 0.5 * e.strength;
         lap[(e.from_robot, e.from_robot)] += s;
         lap[(e.to_robot, e.to_robot)] += s;
@@ -117,8 +115,8 @@ pub fn stability_warnings(lambda: f64, k: f64, units: usize, alpha: f64, robots:
             out.push(StabilityWarning { part: "symmetric coupling between robots (λ₂ of the robot Laplacian)".into(), margin: l2, bound });
         }
     } else {
-        for r in 0..robots {
-            if incoming[r] > 0.0 {
+        for (r, &inc) in incoming.iter().enumerate() {
+            if inc > 0.0 {
                 let unit = graph.edges.iter().find(|e| e.to_robot == r).map_or(0, |e| e.to_unit).min(units.saturating_sub(1));
                 let mut m = DMatrix::<f64>::zeros(units.max(1), units.max(1));
                 for a in 0..units {
@@ -126,10 +124,10 @@ pub fn stability_warnings(lambda: f64, k: f64, units: usize, alpha: f64, robots:
                         m[(a, b)] = if a == b { alpha * (units as f64 - 1.0) } else { -alpha };
                     }
                 }
-                m[(unit, unit)] += incoming[r];
+                m[(unit, unit)] += inc;
                 let margin = min_eig(m);
                 if margin <= bound {
-                    out.push(StabilityWarning { part: format!("robot {r} (driven, incoming α = {:.3} 1/s)", incoming[r]), margin, bound });
+                    out.push(StabilityWarning { part: format!("robot {r} (driven, incoming α = {inc:.3} 1/s)"), margin, bound });
                 }
             }
         }

@@ -46,6 +46,7 @@ pub struct Network {
 }
 
 /// Derivative of the whole network into `out` (no allocation).
+#[allow(clippy::too_many_arguments, clippy::needless_range_loop)]
 fn deriv(robots: usize, units: usize, params: &[VdpParams], alpha: &[f64], edges: &[(usize, usize, f64)], ext: f64, s: &[VdpState], out: &mut [VdpState]) {
     for r in 0..robots {
         let base = r * units;

@@ -85,8 +85,8 @@ impl Synthesis {
     pub fn mean_pose(&self, beta: &[f64], out: &mut [f64]) {
         out.iter_mut().for_each(|x| *x = 0.0);
         for (s, &b) in beta.iter().enumerate().take(self.styles) {
-            for i in 0..self.channels {
-                out[i] += b * self.means[s * self.channels + i];
+            for (x, m) in out.iter_mut().zip(&self.means[s * self.channels..(s + 1) * self.channels]) {
+                *x += b * m;
             }
         }
     }

@@ -125,6 +125,7 @@ fn kkt_violation(beta: &[f64], grad: &[f64], c: f64, eps: f64) -> f64 {
 /// ε-SVR dual by exact cyclic coordinate descent with a maintained gradient; stops when the
 /// optimality conditions hold to `tol` (standardised target units) or after `max_sweeps`.
 /// Returns the number of sweeps. β ends in `beta` (bias = Σβ because Q = K + 1).
+#[allow(clippy::too_many_arguments)]
 fn svr_dual(q: &DMatrix<f64>, t: &[f64], c: f64, eps: f64, tol: f64, max_sweeps: usize, beta: &mut [f64], grad: &mut [f64]) -> usize {
     let n = t.len();
     beta.iter_mut().for_each(|b| *b = 0.0);
