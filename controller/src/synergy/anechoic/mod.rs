@@ -183,7 +183,8 @@ fn sweep_rows(prob: &Problem, p: &mut Params, search: Option<(&SearchTables, &Se
     let seed: u64 = rand::Rng::random(rng);
     let snapshot = p.clone();
     let mut results: Vec<Option<GroupResult>> = vec![None; groups];
-    let workers = if search.is_some() { std::thread::available_parallelism().map_or(1, |v| v.get()).clamp(1, 2) } else { 1 };
+    // a local sweep over few groups is cheaper than starting threads
+    let workers = if search.is_some() || groups >= 32 { std::thread::available_parallelism().map_or(1, |v| v.get()).clamp(1, 2) } else { 1 };
     if workers > 1 {
         let chunk = groups.div_ceil(workers);
         std::thread::scope(|scope| {
