@@ -1,3 +1,4 @@
+#![warn(missing_docs)]
 //! synergait: a humanoid gait controller built on learned movement synergies.
 //!
 //! Reading order for one control tick, sensors to servo commands, follows the module list:
