@@ -1,5 +1,6 @@
 //! One generator tick for a 20-joint robot (20 channels, 3 oscillators, 60 observers, mixing)
-//! with each observer kind; plus the 51-channel learnt model if /work/shared is present.
+//! with each observer kind; plus a learnt model (`SYNERGAIT_BENCH_MODEL=model.toml`): its tick
+//! and its start-up (observer training at load time).
 //! Targets (release): SVR < 10 µs, phase < 2 µs.
 
 use criterion::{black_box, criterion_group, criterion_main, Criterion};
@@ -40,18 +41,29 @@ fn bench(c: &mut Criterion) {
             group.bench_function(format!("20ch_3osc_{name}_K{k}"), |b| b.iter(|| black_box(g.tick(black_box(dt))[0])));
         }
     }
-    let shared = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../shared/data/mocap/bandai_dataset-1_walk_normal_001.bvh");
-    if let Ok(m) = std::env::var("SYNERGAIT_BENCH_MODEL").map(std::path::PathBuf::from).and_then(|p| SynergyModel::load(&p).map_err(|_| std::env::VarError::NotPresent)) {
+    let learnt = std::env::var("SYNERGAIT_BENCH_MODEL").ok().and_then(|p| SynergyModel::load(std::path::Path::new(&p)).ok());
+    if let Some(m) = &learnt {
         for (kind, name) in [(ObserverKind::Phase, "phase"), (ObserverKind::Svr, "svr")] {
             let mut cfg = CpgConfig::default();
             cfg.observer.kind = kind;
-            let mut g = Generator::new(&m, &cfg).expect("generator");
+            let mut g = Generator::new(m, &cfg).expect("generator");
             group.bench_function(format!("learnt_model_{name}"), |b| b.iter(|| black_box(g.tick(black_box(dt))[0])));
         }
-    } else if !shared.exists() {
-        eprintln!("SKIPPED: learnt-model benchmark (set SYNERGAIT_BENCH_MODEL=model.toml)");
+    } else {
+        eprintln!("SKIPPED: learnt-model benchmarks (set SYNERGAIT_BENCH_MODEL=model.toml, e.g. from `synergait learn`)");
     }
     group.finish();
+    // Start-up cost: limit cycle + observer training at load time.
+    if let Some(m) = &learnt {
+        let mut slow = c.benchmark_group("startup");
+        slow.sample_size(10);
+        for (kind, name) in [(ObserverKind::Phase, "phase"), (ObserverKind::Svr, "svr"), (ObserverKind::KernelRidge, "kernel_ridge")] {
+            let mut cfg = CpgConfig::default();
+            cfg.observer.kind = kind;
+            slow.bench_function(format!("learnt_model_new_{name}"), |b| b.iter(|| black_box(Generator::new(m, &cfg).expect("generator").channels().len())));
+        }
+        slow.finish();
+    }
 }
 
 criterion_group!(benches, bench);

@@ -4,9 +4,9 @@
 //! time in seconds. Integration is classical fixed-step RK4 (see [`crate::cpg::network`]).
 //!
 //! **Accuracy (measured by the tests in this file, λ = 1/s, k = 1, ω₀ for a 1.08 s period):**
-//! the RK4 phase error per gait cycle is ≈ 2·10⁻⁵ cycles at 125 Hz and ≈ 5·10⁻⁹ cycles
-//! at 1 kHz (4th order: the error falls 8⁴ ≈ 4000× between the two), i.e. at most
-//! 0.02 ms of timing per cycle at 125 Hz. The amplitude is stable at both rates.
+//! the RK4 phase error per gait cycle is ≈ 5·10⁻⁸ cycles at 125 Hz and ≈ 1·10⁻¹¹ cycles
+//! at 1 kHz (4th order: the error falls ≈ 8⁴ = 4096× between the two; measured 4500×), i.e.
+//! ≈ 50 ns of timing per 1.08 s cycle at 125 Hz. The amplitude is stable at both rates.
 //!
 //! **Period:** the limit-cycle period is *measured* ([`LimitCycle::measure`]: mean spacing of
 //! upward zero crossings, located by cubic Hermite interpolation inside an RK4 step), not
@@ -275,8 +275,9 @@ mod tests {
             errs.push(per_cycle);
         }
         eprintln!("RK4 phase error per cycle: 125 Hz {:.2e}, 1 kHz {:.2e} cycles", errs[0], errs[1]);
-        assert!(errs[0] < 1e-4, "125 Hz: {}", errs[0]);
-        assert!(errs[1] < 1e-7, "1 kHz: {}", errs[1]);
+        assert!(errs[0] < 1e-6, "125 Hz: {}", errs[0]);
+        assert!(errs[1] < 1e-9, "1 kHz: {}", errs[1]);
+        assert!(errs[0] / errs[1] > 500.0, "4th-order convergence");
     }
 
     #[test]

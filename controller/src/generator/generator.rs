@@ -10,8 +10,9 @@
 //! and every blend. A robot's ω₀ is the blend `Σβ_s ω₀(s)` unless a frequency input
 //! ([`Generator::set_omega0`], eq. 17) overrides it.
 //!
-//! Observers are trained at construction from the model (phase observer: a few ms; SVR on a
-//! 51-channel, 5-style model: well under a second in release builds).
+//! Observers are trained at construction from the model (release build, 2 shared cores, a
+//! 51-channel 2-style model with per-style delays: phase observer 47 ms, kernel ridge 64 ms,
+//! ε-SVR 0.54 s for its 306 regressors; the SVR cost grows linearly with styles × channels).
 //!
 //! [`Generator::tick`] allocates nothing and never returns NaN/∞: a non-finite or exploding
 //! oscillator state resets that robot's units onto the limit cycle (a [`Fault`]), and a

@@ -7,8 +7,9 @@
 //! Two trainers, chosen by [`RbfTrainer`]:
 //! - **ε-SVR** (faithful to the paper): the dual `min ½βᵀQβ − tᵀβ + ε‖β‖₁, |β_q| ≤ C` with
 //!   `Q = K + 1` (the constant absorbs the bias, as in LIBLINEAR), solved exactly by cyclic
-//!   coordinate descent with a maintained gradient. One regressor per (delay set, channel,
-//!   source).
+//!   coordinate descent with a maintained gradient, warm-started from a well-conditioned ridge
+//!   solution and stopped on the optimality conditions (or after [`SVR_MAX_SWEEPS`] sweeps).
+//!   One regressor per (delay set, channel, source).
 //! - **kernel ridge**: `(K + μI)⁻¹ T` for all outputs at once (one Cholesky), the cheaper
 //!   equivalent of ALGORITHMS.md §5.
 //!
@@ -55,7 +56,9 @@ pub enum TrainError {
 /// ε-SVR stopping tolerance on the optimality conditions, standardised target units.
 pub const SVR_TOL: f64 = 1e-3;
 /// ε-SVR sweep limit.
-pub const SVR_MAX_SWEEPS: usize = 600;
+pub const SVR_MAX_SWEEPS: usize = 200;
+/// Ridge of the SVR warm start (standardised units).
+pub const SVR_WARM_RIDGE: f64 = 1e-3;
 
 /// Trained RBF observer with the compact evaluator.
 #[derive(Debug, Clone)]
@@ -122,15 +125,16 @@ fn kkt_violation(beta: &[f64], grad: &[f64], c: f64, eps: f64) -> f64 {
     worst
 }
 
-/// ε-SVR dual by exact cyclic coordinate descent with a maintained gradient; stops when the
-/// optimality conditions hold to `tol` (standardised target units) or after `max_sweeps`.
-/// Returns the number of sweeps. β ends in `beta` (bias = Σβ because Q = K + 1).
+/// ε-SVR dual by exact cyclic coordinate descent with a maintained gradient, warm-started from
+/// `beta` as given (clipped to the box); stops when the optimality conditions hold to `tol`
+/// (standardised target units) or after `max_sweeps`. Returns the number of sweeps. β ends in
+/// `beta` (bias = Σβ because Q = K + 1).
 #[allow(clippy::too_many_arguments)]
 fn svr_dual(q: &DMatrix<f64>, t: &[f64], c: f64, eps: f64, tol: f64, max_sweeps: usize, beta: &mut [f64], grad: &mut [f64]) -> usize {
     let n = t.len();
-    beta.iter_mut().for_each(|b| *b = 0.0);
-    for (g, ti) in grad.iter_mut().zip(t) {
-        *g = -ti;
+    beta.iter_mut().for_each(|b| *b = if b.is_finite() { b.clamp(-c, c) } else { 0.0 });
+    for p in 0..n {
+        grad[p] = -t[p] + (0..n).map(|r| q[(p, r)] * beta[r]).sum::<f64>();
     }
     for sweep in 0..max_sweeps {
         for p in 0..n {
@@ -189,7 +193,14 @@ impl RbfObserver {
                 }
                 Some(m.cholesky().ok_or(TrainError::Singular { mu })?)
             }
-            RbfTrainer::Svr { .. } => None,
+            // Warm start of the SVR: a well-conditioned ridge solution (Q + μ_w I)⁻¹ t.
+            RbfTrainer::Svr { .. } => {
+                let mut m = kmat.add_scalar(1.0);
+                for a in 0..nt {
+                    m[(a, a)] += SVR_WARM_RIDGE;
+                }
+                Some(m.cholesky().ok_or(TrainError::Singular { mu: SVR_WARM_RIDGE })?)
+            }
         };
         let mut qmat = kmat.add_scalar(1.0);
         for a in 0..nt {
@@ -219,7 +230,9 @@ impl RbfObserver {
                         let sol = ch.solve(&nalgebra::DVector::from_column_slice(&tvec));
                         beta.copy_from_slice(sol.as_slice());
                     }
-                    (RbfTrainer::Svr { c: cbox, epsilon }, _) => {
+                    (RbfTrainer::Svr { c: cbox, epsilon }, Some(ch)) => {
+                        let sol = ch.solve(&nalgebra::DVector::from_column_slice(&tvec));
+                        beta.copy_from_slice(sol.as_slice());
                         svr_dual(&qmat, &tvec, cbox, epsilon, SVR_TOL, SVR_MAX_SWEEPS, &mut beta, &mut grad);
                         bias = beta.iter().sum::<f64>();
                     }
