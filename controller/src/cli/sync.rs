@@ -2,6 +2,9 @@
 //! oscillators switches on at `coupling.start_s`; report per robot the gait cycles until the
 //! phase error of its leading oscillator is below 0.1 rad and stays there (paper §V.B).
 //!
+//! The coupling onset is smooth (a C¹ smoothstep of the edge gain over a quarter cycle from
+//! `coupling.start_s`), so the coupling force does not step.
+//!
 //! Phase error: the time phase of oscillator `coupling.unit` (from the limit-cycle table), in
 //! radians, relative to the leader (robot 0) for `leader`/`chain` topologies and to the circular
 //! mean of all robots for `symmetric`. Cycles are counted from the coupling onset in periods of

@@ -155,9 +155,16 @@ fn kicked_oscillator_returns_and_output_stays_bounded() {
         let amp = g.limit_cycle().amplitude;
         g.network_mut().set_state(0, 0, VdpState { y: 6.0, v: -60.0 });
         let bound: f64 = 3.0 * m.styles[0].weights.iter().flatten().map(|w| w.abs()).sum::<f64>() + 1.0;
+        let mut prev = g.tick(0.004).to_vec();
+        let mut max_step: f64 = 0.0;
         for _ in 0..5000 {
-            assert!(g.tick(0.004).iter().all(|v| v.is_finite() && v.abs() < bound));
+            let x = g.tick(0.004).to_vec();
+            assert!(x.iter().all(|v| v.is_finite() && v.abs() < bound));
+            max_step = max_step.max(x.iter().zip(&prev).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max));
+            prev = x;
         }
+        // Smooth return: after the kick itself no tick changes a target by more than 0.1 rad.
+        assert!(max_step < 0.1, "{kind:?}: per-tick change during the return {max_step}");
         let mut peak: f64 = 0.0;
         for _ in 0..300 {
             g.tick(0.004);
