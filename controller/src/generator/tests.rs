@@ -188,3 +188,55 @@ fn omega_override_changes_the_period() {
     g.tick(0.004);
     assert!((g.omega0(0) - w).abs() < 1e-12);
 }
+
+#[test]
+fn blend_with_shared_delays_is_eq_11() {
+    let mut m = synthetic_model();
+    m.per_style_delays = false;
+    m.delays_cycles.truncate(4);
+    let mut g = Generator::new(&m, &CpgConfig::default()).unwrap();
+    g.morph_mut(0).set_target_barycentric(&[0.3, 0.7]).unwrap();
+    g.morph_mut(0).snap();
+    // The start state belongs to style 0's frequency: let the transient die out.
+    for _ in 0..5000 {
+        g.tick(0.004);
+    }
+    let w_expect = 0.3 * g.style_omega0()[0] + 0.7 * g.style_omega0()[1];
+    assert!((g.omega0(0) - w_expect).abs() < 1e-12, "eq. 12");
+    for _ in 0..50 {
+        let x = g.tick(0.004).to_vec();
+        let phi = g.phase(0, 0);
+        for (i, xi) in x.iter().enumerate() {
+            let mut want = 0.3 * m.styles[0].means[i] + 0.7 * m.styles[1].means[i];
+            for j in 0..3 {
+                let w = 0.3 * m.styles[0].weights[i][j] + 0.7 * m.styles[1].weights[i][j];
+                want += w * m.source(j, phi - m.delays_cycles[i][j]);
+            }
+            assert!((xi - want).abs() < 1e-3, "channel {i}: {xi} vs {want}");
+        }
+    }
+}
+
+#[test]
+fn eq_17_follower_settles_at_the_reference_distance() {
+    use crate::cpg::coupling::DistanceFrequency;
+    let m = synthetic_model();
+    let cfg = CpgConfig::default();
+    let mut g = Generator::with_robots(&m, &cfg, 2, &crate::cpg::CouplingGraph::none()).unwrap();
+    let law = DistanceFrequency::from_config(&cfg.distance);
+    let (mut x0, mut x1) = (0.0, -(cfg.distance.d_ref_m + 0.8));
+    let (mut p0, mut p1) = (g.phase(0, 0), g.phase(1, 0));
+    let w_leader = g.omega0(0);
+    let dt = 0.004;
+    for _ in 0..(120.0 / dt) as usize {
+        g.set_omega0(1, Some(law.omega0(x0 - x1, w_leader)));
+        g.advance(dt);
+        let (n0, n1) = (g.phase(0, 0), g.phase(1, 0));
+        x0 += cfg.distance.stride_m * (n0 - p0).rem_euclid(1.0);
+        x1 += cfg.distance.stride_m * (n1 - p1).rem_euclid(1.0);
+        (p0, p1) = (n0, n1);
+    }
+    let d = x0 - x1;
+    assert!((d - cfg.distance.d_ref_m).abs() < 0.05, "distance {d} vs {}", cfg.distance.d_ref_m);
+    assert!((g.omega0(1) / w_leader - 1.0).abs() < 0.01);
+}
