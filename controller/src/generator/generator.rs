@@ -45,6 +45,9 @@ pub enum GeneratorError {
     /// Observer training failed.
     #[error(transparent)]
     Train(#[from] TrainError),
+    /// The model is inconsistent (shapes, non-finite values).
+    #[error(transparent)]
+    Model(#[from] crate::synergy::model::ModelError),
     /// Bad argument (zero robots, unknown style, …).
     #[error("{0}")]
     Invalid(String),
@@ -94,6 +97,7 @@ impl Generator {
         if robots == 0 {
             return Err(GeneratorError::Invalid("at least one robot is needed".into()));
         }
+        model.validate(Path::new("<model>"))?;
         let styles: Vec<&str> = model.styles.iter().map(|s| s.name.as_str()).collect();
         cfg.validate_for_model(Path::new("<config>"), model.n_sources(), &styles)?;
         let o = &cfg.oscillator;
@@ -200,7 +204,7 @@ impl Generator {
 
     /// Set robot `robot`'s style target by name (smooth transition).
     pub fn set_style(&mut self, robot: usize, name: &str) -> Result<(), MorphError> {
-        let s = self.style_index(name).ok_or(MorphError::Style { index: usize::MAX, styles: self.style_names.len() })?;
+        let s = self.style_index(name).ok_or_else(|| MorphError::UnknownStyle(name.to_string()))?;
         self.morph[robot].set_target_style(s)
     }
 

@@ -30,6 +30,9 @@ pub enum MorphError {
         /// Styles in the model.
         styles: usize,
     },
+    /// No style of that name.
+    #[error("unknown style '{0}'")]
+    UnknownStyle(String),
     /// A path parameter is outside `[0, len − 1]` or not finite.
     #[error("path parameter {u} outside [0, {max}]")]
     Path {

@@ -240,3 +240,21 @@ fn eq_17_follower_settles_at_the_reference_distance() {
     assert!((d - cfg.distance.d_ref_m).abs() < 0.05, "distance {d} vs {}", cfg.distance.d_ref_m);
     assert!((g.omega0(1) / w_leader - 1.0).abs() < 0.01);
 }
+
+#[test]
+fn bad_inputs_are_errors_not_panics() {
+    let m = synthetic_model();
+    let cfg = CpgConfig::default();
+    assert!(matches!(Generator::with_robots(&m, &cfg, 0, &crate::cpg::CouplingGraph::none()), Err(GeneratorError::Invalid(_))));
+    let mut bad = m.clone();
+    bad.styles.clear();
+    assert!(matches!(Generator::new(&bad, &cfg), Err(GeneratorError::Model(_))));
+    let mut bad = m.clone();
+    bad.styles[0].weights[1][2] = f64::NAN;
+    assert!(Generator::new(&bad, &cfg).unwrap_err().to_string().contains("weights"));
+    let mut c2 = cfg.clone();
+    c2.coupling.unit = 9;
+    assert!(Generator::new(&m, &c2).unwrap_err().to_string().contains("coupling.unit"));
+    let mut g = Generator::new(&m, &cfg).unwrap();
+    assert!(matches!(g.set_style(0, "nope"), Err(MorphError::UnknownStyle(_))));
+}
