@@ -258,3 +258,22 @@ fn bad_inputs_are_errors_not_panics() {
     let mut g = Generator::new(&m, &cfg).unwrap();
     assert!(matches!(g.set_style(0, "nope"), Err(MorphError::UnknownStyle(_))));
 }
+
+#[test]
+fn control_rates_from_125_hz_to_1_khz_agree() {
+    let m = synthetic_model();
+    let cfg = CpgConfig::default();
+    let run = |hz: f64| {
+        let mut g = Generator::new(&m, &cfg).unwrap();
+        let n = (10.0 * hz) as usize;
+        let mut x = Vec::new();
+        for _ in 0..n {
+            x = g.tick(1.0 / hz).to_vec();
+        }
+        (g.network().state(0, 0), x)
+    };
+    let (a, xa) = run(125.0);
+    let (b, xb) = run(1000.0);
+    assert!((a.y - b.y).abs() < 1e-6 && (a.v - b.v).abs() < 1e-5, "{a:?} vs {b:?}");
+    assert!(xa.iter().zip(&xb).all(|(p, q)| (p - q).abs() < 1e-5));
+}
