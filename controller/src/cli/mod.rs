@@ -9,6 +9,8 @@ pub mod evaluate;
 pub mod inputs;
 pub mod learn;
 pub mod sync;
+pub mod sim;
+pub mod run;
 
 /// synergait: humanoid gaits learned from demonstrations, generated online by coupled oscillators.
 #[derive(Debug, Parser)]
@@ -34,6 +36,10 @@ pub enum Command {
     Evaluate(evaluate::EvaluateArgs),
     /// Synchronise N robots' gaits through their leading oscillators; cycles to lock, α sweep.
     Sync(sync::SyncArgs),
+    /// Run the control loop in MuJoCo (lock-step; OP3 with the shipped gait by default).
+    Sim(sim::SimArgs),
+    /// Run the control loop on a Dynamixel bus (or the emulator's pty): ramp, gait, safe shutdown.
+    Run(run::RunArgs),
 }
 
 /// Run a parsed command line.
@@ -45,5 +51,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Emulate(a) => emulate::run(a),
         Command::Evaluate(a) => evaluate::run(a),
         Command::Sync(a) => sync::run(a),
+        Command::Sim(a) => sim::run(a),
+        Command::Run(a) => run::run(a),
     }
 }

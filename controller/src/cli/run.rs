@@ -1,0 +1,94 @@
+//! `synergait run`: the same control loop against a real Dynamixel bus (or the emulated chain's
+//! pty), paced by wall-clock deadlines: start (scan, configure, torque on holding the present
+//! pose), start-up ramp, the gait, then the shutdown policy; a bus fault puts the robot into its
+//! safe state within the failing cycle and ends the run with an error.
+
+use std::path::PathBuf;
+
+use anyhow::Context;
+use firmware_bridge::dynamixel::DynamixelBus;
+use firmware_bridge::RobotConfig;
+
+use super::sim::{build_generator, load_control};
+use crate::control::{self, BusPlant, LoopOptions};
+
+/// Arguments of `synergait run`.
+#[derive(Debug, Clone, clap::Args)]
+#[command(after_help = "Examples:\n  synergait run --port /dev/ttyUSB0 --duration 20\n  synergait emulate &   # prints PORT /dev/pts/N\n  synergait run --port /dev/pts/N --duration 5 --log run.csv")]
+pub struct RunArgs {
+    /// Control config [default: config/control/default.toml].
+    #[arg(long, value_name = "TOML")]
+    pub config: Option<PathBuf>,
+    /// Robot config (joint map, bus and fault settings; overrides the config's `robot`).
+    #[arg(long, value_name = "TOML")]
+    pub robot: Option<PathBuf>,
+    /// Serial port [default: the robot config's bus.port].
+    #[arg(long, value_name = "PORT")]
+    pub port: Option<String>,
+    /// Synergy model (overrides the config's `model`).
+    #[arg(long, value_name = "MODEL")]
+    pub model: Option<PathBuf>,
+    /// Seconds to run (default: until Ctrl-C).
+    #[arg(long, value_name = "SECONDS")]
+    pub duration: Option<f64>,
+    /// Seed (initial oscillator phase).
+    #[arg(long, default_value_t = 1, value_name = "K")]
+    pub seed: u64,
+    /// Hold the standing pose (no gait).
+    #[arg(long)]
+    pub stand: bool,
+    /// Per-tick telemetry CSV.
+    #[arg(long, value_name = "CSV")]
+    pub log: Option<PathBuf>,
+}
+
+/// Run `synergait run`.
+pub fn run(a: RunArgs) -> anyhow::Result<()> {
+    let cfg = load_control(a.config.as_deref())?;
+    let rpath = a.robot.clone().unwrap_or_else(|| cfg.robot.clone());
+    let mut robot = RobotConfig::load(&rpath)?;
+    robot.bus.control_period_s = cfg.control_dt();
+    let port = a.port.clone().unwrap_or_else(|| robot.bus.port.clone());
+    let ticks = match a.duration {
+        Some(d) => {
+            anyhow::ensure!(d.is_finite() && d >= 0.0, "--duration: expected seconds >= 0, found {d}");
+            (d * cfg.rates.control_hz).round() as u64
+        }
+        None => u64::MAX,
+    };
+    let (model, mut g) = build_generator(&cfg, a.model.as_deref(), 1)?;
+    let mut tel = match &a.log {
+        Some(p) => Some(control::telemetry::Telemetry::create(p).with_context(|| format!("{}: cannot create the telemetry file", p.display()))?),
+        None => None,
+    };
+    let mut bus = DynamixelBus::open_port(robot, &port).with_context(|| format!("opening {port} ({})", rpath.display()))?;
+    for w in &bus.open_report().warnings {
+        eprintln!("warning: {w}");
+    }
+    firmware_bridge::fault::install_stop_handler();
+    let found = bus.start().with_context(|| format!("starting the bus on {port}"))?;
+    eprintln!(
+        "running: {} servos on {port}, {:.1} Hz, ramp {:.1} s; Ctrl-C to stop",
+        found.len(),
+        cfg.rates.control_hz,
+        cfg.startup.ramp_s
+    );
+    let mut plant = BusPlant { bus };
+    let styles: Vec<String> = model.styles.iter().map(|s| s.name.clone()).collect();
+    let opts = LoopOptions {
+        ticks,
+        paced: true,
+        seed: a.seed,
+        stand_only: a.stand,
+        stop: &firmware_bridge::fault::stop_requested,
+        styles: &styles,
+    };
+    let s = control::run(&mut plant, &cfg, &mut g, &opts, tel.as_mut())?;
+    let h = firmware_bridge::ServoBus::health(&plant.bus);
+    print!("{s}");
+    println!("bus_mode {:?} crc_errors {} missed_replies {} alerts {}", h.mode, h.crc_errors, h.missed_replies, h.alerts);
+    if s.fault_tick.is_some() {
+        anyhow::bail!("{}", s.ended_by);
+    }
+    Ok(())
+}

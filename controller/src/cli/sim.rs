@@ -1,0 +1,131 @@
+//! `synergait sim`: the control loop against the MuJoCo harness, lock-step (physics steps per
+//! tick from the two rates), deterministic for a given seed, as fast as possible or paced to
+//! real time (`--realtime`). The default config runs the OP3 model with the shipped gait.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::Context;
+use synergait_sim::{SceneConfig, World};
+
+use crate::config::cpg::CpgConfig;
+use crate::control::{self, ControlConfig, LoopOptions, SimPlant};
+use crate::generator::Generator;
+use crate::synergy::model::SynergyModel;
+
+/// Arguments of `synergait sim`.
+#[derive(Debug, Clone, clap::Args)]
+#[command(after_help = "Examples:\n  synergait sim\n  synergait sim --duration 30 --robots 4 --log out.csv\n  synergait sim --realtime --stand")]
+pub struct SimArgs {
+    /// Control config [default: config/control/default.toml].
+    #[arg(long, value_name = "TOML")]
+    pub config: Option<PathBuf>,
+    /// Synergy model (overrides the config's `model`).
+    #[arg(long, value_name = "MODEL")]
+    pub model: Option<PathBuf>,
+    /// Simulated seconds.
+    #[arg(long, default_value_t = 10.0, value_name = "SECONDS")]
+    pub duration: f64,
+    /// Robots (on a 1 m grid; default: the config's scene).
+    #[arg(long, value_name = "N")]
+    pub robots: Option<usize>,
+    /// Seed (initial oscillator phases).
+    #[arg(long, default_value_t = 1, value_name = "K")]
+    pub seed: u64,
+    /// Pace the loop to wall-clock time.
+    #[arg(long)]
+    pub realtime: bool,
+    /// Hold the standing pose (no gait).
+    #[arg(long)]
+    pub stand: bool,
+    /// Per-tick telemetry CSV.
+    #[arg(long, value_name = "CSV")]
+    pub log: Option<PathBuf>,
+}
+
+/// The control config at `path`, or the shipped default (found from the working directory or
+/// the workspace this binary was built in).
+pub fn load_control(path: Option<&Path>) -> anyhow::Result<ControlConfig> {
+    let p = match path {
+        Some(p) => p.to_path_buf(),
+        None => {
+            let local = PathBuf::from(control::config::DEFAULT_PATH);
+            if local.exists() {
+                local
+            } else {
+                PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..").join(control::config::DEFAULT_PATH)
+            }
+        }
+    };
+    Ok(ControlConfig::load(&p)?)
+}
+
+/// The model and CPG config of `cfg` (model overridden by `model`), and the generator for
+/// `robots` uncoupled robots started in the configured style.
+pub fn build_generator(cfg: &ControlConfig, model: Option<&Path>, robots: usize) -> anyhow::Result<(SynergyModel, Generator)> {
+    let mpath = model.unwrap_or(&cfg.model);
+    let model = SynergyModel::load(mpath)?;
+    let cpg = match &cfg.cpg {
+        Some(p) => CpgConfig::load(p)?,
+        None => CpgConfig::default(),
+    };
+    let mut g = Generator::with_robots(&model, &cpg, robots, &crate::cpg::CouplingGraph::none())
+        .with_context(|| format!("building the generator for {}", mpath.display()))?;
+    let style = match &cfg.style {
+        Some(s) => g.style_index(s).with_context(|| {
+            format!("{}: `style`: the model {} has no style '{s}'", cfg.path.display(), mpath.display())
+        })?,
+        None => 0,
+    };
+    for r in 0..robots {
+        g.start_in_style(r, style)?;
+    }
+    Ok((model, g))
+}
+
+/// The scene of `cfg` with its rates, and `robots` copies of its first robot if given.
+pub fn build_world(cfg: &ControlConfig, robots: Option<usize>) -> anyhow::Result<World> {
+    let mut scene = SceneConfig::load(&cfg.scene)?;
+    if let Some(n) = robots {
+        anyhow::ensure!(n >= 1, "--robots: expected at least 1, found 0");
+        let robot = scene.robots[0].robot.clone();
+        scene = SceneConfig { robots: SceneConfig::grid(robot, n, 1.0).robots, ..scene };
+    }
+    scene.physics_dt = 1.0 / cfg.rates.physics_hz;
+    scene.control_dt = cfg.control_dt();
+    Ok(World::new(&scene)?)
+}
+
+/// Run a simulation; returns the summary.
+pub fn simulate(a: &SimArgs) -> anyhow::Result<control::RunSummary> {
+    anyhow::ensure!(a.duration.is_finite() && a.duration >= 0.0, "--duration: expected seconds >= 0, found {}", a.duration);
+    let cfg = load_control(a.config.as_deref())?;
+    let world = build_world(&cfg, a.robots)?;
+    let n = world.robot_count();
+    let (model, mut g) = build_generator(&cfg, a.model.as_deref(), n)?;
+    let mut plant = SimPlant { world };
+    let mut tel = match &a.log {
+        Some(p) => Some(control::telemetry::Telemetry::create(p).with_context(|| format!("{}: cannot create the telemetry file", p.display()))?),
+        None => None,
+    };
+    firmware_bridge::fault::install_stop_handler();
+    let styles: Vec<String> = model.styles.iter().map(|s| s.name.clone()).collect();
+    let opts = LoopOptions {
+        ticks: (a.duration * cfg.rates.control_hz).round() as u64,
+        paced: a.realtime,
+        seed: a.seed,
+        stand_only: a.stand,
+        stop: &firmware_bridge::fault::stop_requested,
+        styles: &styles,
+    };
+    Ok(control::run(&mut plant, &cfg, &mut g, &opts, tel.as_mut())?)
+}
+
+/// Run `synergait sim`.
+pub fn run(a: SimArgs) -> anyhow::Result<()> {
+    let s = simulate(&a)?;
+    print!("{s}");
+    if let Some(p) = &a.log {
+        println!("telemetry {}", p.display());
+    }
+    Ok(())
+}

@@ -1,0 +1,260 @@
+//! The control-loop configuration (`config/control/default.toml`): rates, start-up ramp, safety
+//! limits, fall detection, shutdown policy, standing pose and the channel → joint map.
+//! Units: radians, seconds, Hz. Paths inside the file are relative to the file.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use serde::Deserialize;
+
+/// The shipped default, relative to the workspace root.
+pub const DEFAULT_PATH: &str = "config/control/default.toml";
+
+/// Errors loading or checking a control config; each names the file and the key.
+#[derive(Debug, thiserror::Error)]
+pub enum ControlConfigError {
+    /// The file could not be read.
+    #[error("{path}: cannot read: {source}")]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// The I/O error.
+        source: std::io::Error,
+    },
+    /// Not valid TOML for a control config.
+    #[error("{path}: {source}")]
+    Toml {
+        /// The file.
+        path: PathBuf,
+        /// The parse error.
+        source: toml::de::Error,
+    },
+    /// A key has a bad value.
+    #[error("{path}: `{key}`: {reason}")]
+    Key {
+        /// The file.
+        path: PathBuf,
+        /// The key (dotted path).
+        key: String,
+        /// What is wrong.
+        reason: String,
+    },
+}
+
+/// What to do with the servos: on a fall or fault, and at the end of a run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum SafePolicy {
+    /// Torque on, hold the present pose.
+    Hold,
+    /// Torque off.
+    TorqueOff,
+}
+
+/// One generator channel driving one robot joint: `target = offset + scale · channel`, rad.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct JointMap {
+    /// Robot (bus) joint name.
+    pub robot: String,
+    /// Generator (model) channel name.
+    pub channel: String,
+    /// Scale, dimensionless.
+    #[serde(default = "one")]
+    pub scale: f64,
+    /// Offset, rad.
+    #[serde(default)]
+    pub offset: f64,
+}
+
+fn one() -> f64 {
+    1.0
+}
+
+/// Loop rates.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Rates {
+    /// Control rate, Hz.
+    pub control_hz: f64,
+    /// Physics rate (sim), Hz; a whole multiple of `control_hz`.
+    pub physics_hz: f64,
+}
+
+/// Start-up behaviour.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Startup {
+    /// Ramp from the measured pose to the commanded pose, s.
+    pub ramp_s: f64,
+    /// After the ramp, the gait's deviation from the standing pose fades in over this time, s.
+    #[serde(default)]
+    pub gait_fade_s: f64,
+}
+
+/// Safety limits and policies.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Safety {
+    /// Per-joint target speed limit, rad/s.
+    pub max_velocity_rad_s: f64,
+    /// Fall detection: torso tilt from vertical, rad.
+    pub max_tilt_rad: f64,
+    /// Consecutive ticks above the tilt limit that count as a fall.
+    pub fall_ticks: u32,
+    /// Safe state after a fall or a bus fault.
+    pub on_fall: SafePolicy,
+    /// Policy at the end of a run.
+    pub shutdown: SafePolicy,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct File {
+    model: String,
+    cpg: Option<String>,
+    style: Option<String>,
+    scene: String,
+    robot: String,
+    rates: Rates,
+    startup: Startup,
+    safety: Safety,
+    stand: BTreeMap<String, f64>,
+    limits: BTreeMap<String, [f64; 2]>,
+    #[serde(default)]
+    joints: Vec<JointMap>,
+}
+
+/// A validated control config.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ControlConfig {
+    /// The file it came from.
+    pub path: PathBuf,
+    /// Synergy model, resolved.
+    pub model: PathBuf,
+    /// CPG config, resolved (`None`: built-in defaults).
+    pub cpg: Option<PathBuf>,
+    /// Style to run (`None`: the model's first style).
+    pub style: Option<String>,
+    /// MuJoCo scene config, resolved.
+    pub scene: PathBuf,
+    /// Dynamixel robot config, resolved.
+    pub robot: PathBuf,
+    /// Rates.
+    pub rates: Rates,
+    /// Start-up.
+    pub startup: Startup,
+    /// Safety.
+    pub safety: Safety,
+    /// Standing pose by robot joint name, rad.
+    pub stand: BTreeMap<String, f64>,
+    /// Joint limits by robot joint name, rad.
+    pub limits: BTreeMap<String, [f64; 2]>,
+    /// Channel → joint map.
+    pub joints: Vec<JointMap>,
+}
+
+fn resolve(file: &Path, rel: &str) -> PathBuf {
+    let p = Path::new(rel);
+    if p.is_absolute() {
+        p.to_path_buf()
+    } else {
+        file.parent().unwrap_or(Path::new(".")).join(p)
+    }
+}
+
+impl ControlConfig {
+    /// Load and validate a control config.
+    pub fn load(path: impl AsRef<Path>) -> Result<Self, ControlConfigError> {
+        let path = path.as_ref();
+        let text = std::fs::read_to_string(path).map_err(|source| ControlConfigError::Io { path: path.to_path_buf(), source })?;
+        Self::parse(&text, path)
+    }
+
+    /// Parse TOML `text` as if read from `path`.
+    pub fn parse(text: &str, path: &Path) -> Result<Self, ControlConfigError> {
+        let f: File = toml::from_str(text).map_err(|source| ControlConfigError::Toml { path: path.to_path_buf(), source })?;
+        let cfg = ControlConfig {
+            path: path.to_path_buf(),
+            model: resolve(path, &f.model),
+            cpg: f.cpg.as_deref().map(|c| resolve(path, c)),
+            style: f.style,
+            scene: resolve(path, &f.scene),
+            robot: resolve(path, &f.robot),
+            rates: f.rates,
+            startup: f.startup,
+            safety: f.safety,
+            stand: f.stand,
+            limits: f.limits,
+            joints: f.joints,
+        };
+        cfg.validate()?;
+        Ok(cfg)
+    }
+
+    fn key(&self, key: impl Into<String>, reason: impl Into<String>) -> ControlConfigError {
+        ControlConfigError::Key { path: self.path.clone(), key: key.into(), reason: reason.into() }
+    }
+
+    /// Check ranges and consistency (called by [`ControlConfig::parse`]).
+    pub fn validate(&self) -> Result<(), ControlConfigError> {
+        let pos = |k: &str, v: f64| if v.is_finite() && v > 0.0 { Ok(()) } else { Err(self.key(k, format!("must be a positive finite number, got {v}"))) };
+        let nonneg = |k: &str, v: f64| if v.is_finite() && v >= 0.0 { Ok(()) } else { Err(self.key(k, format!("must be a finite number >= 0, got {v}"))) };
+        pos("rates.control_hz", self.rates.control_hz)?;
+        pos("rates.physics_hz", self.rates.physics_hz)?;
+        self.substeps()?;
+        nonneg("startup.ramp_s", self.startup.ramp_s)?;
+        nonneg("startup.gait_fade_s", self.startup.gait_fade_s)?;
+        pos("safety.max_velocity_rad_s", self.safety.max_velocity_rad_s)?;
+        pos("safety.max_tilt_rad", self.safety.max_tilt_rad)?;
+        if self.safety.fall_ticks == 0 {
+            return Err(self.key("safety.fall_ticks", "must be at least 1"));
+        }
+        for (j, &q) in &self.stand {
+            if !q.is_finite() {
+                return Err(self.key(format!("stand.{j}"), "must be finite"));
+            }
+            let Some(&[lo, hi]) = self.limits.get(j) else {
+                return Err(self.key(format!("limits.{j}"), "missing: every joint in [stand] needs limits"));
+            };
+            if !(q >= lo && q <= hi) {
+                return Err(self.key(format!("stand.{j}"), format!("{q} rad is outside limits [{lo}, {hi}]")));
+            }
+        }
+        for (j, &[lo, hi]) in &self.limits {
+            if !(lo.is_finite() && hi.is_finite() && lo <= hi) {
+                return Err(self.key(format!("limits.{j}"), format!("expected [min, max] with min <= max, got [{lo}, {hi}]")));
+            }
+            if !self.stand.contains_key(j) {
+                return Err(self.key(format!("stand.{j}"), "missing: every joint in [limits] needs a standing pose"));
+            }
+        }
+        for (i, m) in self.joints.iter().enumerate() {
+            if !(m.scale.is_finite() && m.offset.is_finite()) {
+                return Err(self.key(format!("joints[{i}]"), "scale and offset must be finite"));
+            }
+            if !self.stand.contains_key(&m.robot) {
+                return Err(self.key(format!("joints[{i}].robot"), format!("joint '{}' is not in [stand]", m.robot)));
+            }
+            if self.joints[..i].iter().any(|n| n.robot == m.robot) {
+                return Err(self.key(format!("joints[{i}].robot"), format!("joint '{}' is mapped twice", m.robot)));
+            }
+        }
+        Ok(())
+    }
+
+    /// Control period, s.
+    pub fn control_dt(&self) -> f64 {
+        1.0 / self.rates.control_hz
+    }
+
+    /// Physics steps per control tick (`physics_hz / control_hz`, a whole number ≥ 1).
+    pub fn substeps(&self) -> Result<usize, ControlConfigError> {
+        let r = self.rates.physics_hz / self.rates.control_hz;
+        let n = r.round();
+        if n < 1.0 || (r - n).abs() > 1e-9 * r.max(1.0) {
+            return Err(self.key("rates.physics_hz", format!("must be a whole multiple (>= 1) of rates.control_hz, ratio is {r}")));
+        }
+        Ok(n as usize)
+    }
+}

@@ -1,0 +1,30 @@
+//! What the loop reads each tick from one robot: joint states from the bus, and where the plant
+//! has them (simulation) the IMU, foot contacts and ground-truth base pose.
+
+use firmware_bridge::JointState;
+use synergait_sim::{BaseState, FootContacts, ImuReading};
+
+/// One robot's sensor readings for one tick (preallocated; refilled in place).
+#[derive(Debug, Clone, Default)]
+pub struct Sense {
+    /// Joint states, bus order (rad, rad/s).
+    pub joints: Vec<JointState>,
+    /// IMU (world-frame orientation, gyro rad/s, accelerometer m/s²), if the plant has one.
+    pub imu: Option<ImuReading>,
+    /// Foot contacts, if the plant measures them.
+    pub contacts: Option<FootContacts>,
+    /// Ground-truth base pose (simulation only).
+    pub base: Option<BaseState>,
+}
+
+impl Sense {
+    /// Buffers for `joints` joints.
+    pub fn new(joints: usize) -> Self {
+        Self { joints: vec![JointState::default(); joints], imu: None, contacts: None, base: None }
+    }
+
+    /// Torso tilt from vertical, rad: the IMU's if present, else `None` (no fall detection).
+    pub fn tilt(&self) -> Option<f64> {
+        self.imu.map(|i| i.tilt())
+    }
+}
