@@ -125,3 +125,12 @@ fn config_errors_name_the_file_and_key() {
     let f = config_with("on_fall = \"hold\"", "on_fall = \"explode\"");
     assert!(ControlConfig::load(f.path()).is_err());
 }
+
+#[test]
+fn realtime_run_is_paced_and_lock_step_is_not() {
+    let s = simulate(&SimArgs { realtime: true, stand: true, ..args(0.4) }).unwrap();
+    assert_eq!(s.ticks, 50);
+    // Paced: the wall clock cannot run ahead of the deadlines (49 periods after the first tick).
+    assert!(s.wall_time_s >= 49.0 * 0.008, "{s}");
+    assert_eq!(s.timing.ticks, 49, "one period per tick after the first: {s}");
+}

@@ -87,6 +87,9 @@ pub fn run(a: RunArgs) -> anyhow::Result<()> {
     let h = firmware_bridge::ServoBus::health(&plant.bus);
     print!("{s}");
     println!("bus_mode {:?} crc_errors {} missed_replies {} alerts {}", h.mode, h.crc_errors, h.missed_replies, h.alerts);
+    if let Some(p) = &a.log {
+        super::sim::write_summary(p, &s)?;
+    }
     if s.fault_tick.is_some() {
         anyhow::bail!("{}", s.ended_by);
     }

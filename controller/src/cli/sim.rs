@@ -120,12 +120,26 @@ pub fn simulate(a: &SimArgs) -> anyhow::Result<control::RunSummary> {
     Ok(control::run(&mut plant, &cfg, &mut g, &opts, tel.as_mut())?)
 }
 
+/// The summary file next to a telemetry CSV: `out.csv` → `out.summary.txt`.
+pub fn summary_path(log: &Path) -> PathBuf {
+    log.with_extension("summary.txt")
+}
+
+/// Write the end-of-run summary next to the telemetry CSV `log` and say where both are.
+pub fn write_summary(log: &Path, s: &control::RunSummary) -> anyhow::Result<()> {
+    let p = summary_path(log);
+    std::fs::write(&p, s.to_string()).with_context(|| format!("{}: cannot write the summary", p.display()))?;
+    println!("telemetry {}", log.display());
+    println!("summary {}", p.display());
+    Ok(())
+}
+
 /// Run `synergait sim`.
 pub fn run(a: SimArgs) -> anyhow::Result<()> {
     let s = simulate(&a)?;
     print!("{s}");
     if let Some(p) = &a.log {
-        println!("telemetry {}", p.display());
+        write_summary(p, &s)?;
     }
     Ok(())
 }

@@ -41,8 +41,8 @@ impl Histogram {
         self.count
     }
 
-    /// The `q` quantile (0..=1), s: upper edge of the bin holding it (capped at the maximum);
-    /// 0 when empty.
+    /// The `q` quantile (0..=1), s: upper edge of the bin holding it (capped at the maximum; the
+    /// maximum itself if it falls in the last, overflow bin); 0 when empty.
     pub fn quantile(&self, q: f64) -> f64 {
         if self.count == 0 {
             return 0.0;
@@ -52,6 +52,10 @@ impl Histogram {
         for (i, &b) in self.bins.iter().enumerate() {
             seen += u64::from(b);
             if seen >= want {
+                if i + 1 == self.bins.len() {
+                    // The last bin also holds everything beyond the range.
+                    return self.max;
+                }
                 return ((i + 1) as f64 * self.bin_s).min(self.max);
             }
         }

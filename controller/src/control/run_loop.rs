@@ -431,7 +431,9 @@ pub fn run(
             ended_by = String::from("all robots safe");
             break;
         }
-        clock.wait();
+        if k < opts.ticks {
+            clock.wait();
+        }
     }
     let wall = clock.elapsed_s();
     // Shutdown policy for robots still running.

@@ -1,0 +1,54 @@
+//! The control loop's per-tick path allocates nothing: a run of 400 ticks makes exactly as many
+//! heap allocations (all at set-up) as a run of 50, telemetry included (counting allocator).
+//! One test in this file, so no other test thread allocates meanwhile.
+
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+use synergait::cli::sim::{build_generator, build_world, load_control};
+use synergait::control::telemetry::Telemetry;
+use synergait::control::{run, LoopOptions, SimPlant};
+
+struct Counting;
+static ALLOCS: AtomicUsize = AtomicUsize::new(0);
+
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, l: Layout) -> *mut u8 {
+        ALLOCS.fetch_add(1, Ordering::Relaxed);
+        unsafe { System.alloc(l) }
+    }
+    unsafe fn dealloc(&self, p: *mut u8, l: Layout) {
+        unsafe { System.dealloc(p, l) }
+    }
+    unsafe fn realloc(&self, p: *mut u8, l: Layout, n: usize) -> *mut u8 {
+        ALLOCS.fetch_add(1, Ordering::Relaxed);
+        unsafe { System.realloc(p, l, n) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+fn allocations(ticks: u64) -> usize {
+    let cfg = load_control(None).unwrap();
+    let world = build_world(&cfg, Some(2)).unwrap();
+    let (model, mut g) = build_generator(&cfg, None, 2).unwrap();
+    let styles: Vec<String> = model.styles.iter().map(|s| s.name.clone()).collect();
+    let mut plant = SimPlant { world };
+    let mut tel = Telemetry::new(Box::new(std::io::sink()));
+    let never = || false;
+    let opts = LoopOptions { ticks, paced: false, seed: 3, stand_only: false, stop: &never, styles: &styles };
+    let before = ALLOCS.load(Ordering::SeqCst);
+    let s = run(&mut plant, &cfg, &mut g, &opts, Some(&mut tel)).unwrap();
+    let n = ALLOCS.load(Ordering::SeqCst) - before;
+    assert_eq!(s.ticks, ticks);
+    assert_eq!(tel.rows(), 2 * ticks);
+    n
+}
+
+#[test]
+fn per_tick_path_does_not_allocate() {
+    let short = allocations(50);
+    let long = allocations(400);
+    assert_eq!(short, long, "allocations grow with the number of ticks: {short} for 50, {long} for 400");
+}
