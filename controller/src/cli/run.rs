@@ -40,6 +40,15 @@ pub struct RunArgs {
     /// Per-tick telemetry CSV.
     #[arg(long, value_name = "CSV")]
     pub log: Option<PathBuf>,
+    /// SCHED_FIFO priority 1..=99 for the loop (a clear message if not permitted).
+    #[arg(long, value_name = "PRIO")]
+    pub rt_priority: Option<i32>,
+    /// Lock the process memory (mlockall; a clear message if not permitted).
+    #[arg(long)]
+    pub mlock: bool,
+    /// Pin the process to this CPU.
+    #[arg(long, value_name = "CPU")]
+    pub cpu: Option<usize>,
 }
 
 /// Run `synergait run`.
@@ -56,6 +65,8 @@ pub fn run(a: RunArgs) -> anyhow::Result<()> {
         }
         None => u64::MAX,
     };
+    let rt = control::rt::RtRequest { priority: a.rt_priority, lock_memory: a.mlock, cpu: a.cpu };
+    control::rt::validate(&rt).map_err(anyhow::Error::msg)?;
     let (model, mut g) = build_generator(&cfg, a.model.as_deref(), 1)?;
     let mut tel = match &a.log {
         Some(p) => Some(control::telemetry::Telemetry::create(p).with_context(|| format!("{}: cannot create the telemetry file", p.display()))?),
@@ -73,6 +84,9 @@ pub fn run(a: RunArgs) -> anyhow::Result<()> {
         cfg.rates.control_hz,
         cfg.startup.ramp_s
     );
+    for line in control::rt::apply(&rt).map_err(anyhow::Error::msg)? {
+        eprintln!("{line}");
+    }
     let mut plant = BusPlant { bus };
     let styles: Vec<String> = model.styles.iter().map(|s| s.name.clone()).collect();
     let opts = LoopOptions {

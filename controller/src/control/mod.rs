@@ -8,12 +8,14 @@
 //! - [`safety`]: the per-robot safety filter.
 //! - [`clock`]: absolute wall-clock deadlines (sleep, then spin) and timing statistics.
 //! - [`telemetry`]: per-tick CSV through a buffered writer.
+//! - [`rt`]: optional SCHED_FIFO priority, memory locking and CPU pinning for hardware runs.
 //! - [`run_loop`]: the [`run_loop::Plant`] trait (MuJoCo world or servo bus) and [`run_loop::run`].
 //!
 //! Units: radians, seconds, Hz.
 
 pub mod clock;
 pub mod config;
+pub mod rt;
 pub mod run_loop;
 pub mod safety;
 pub mod sense;
