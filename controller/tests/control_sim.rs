@@ -133,4 +133,5 @@ fn realtime_run_is_paced_and_lock_step_is_not() {
     // Paced: the wall clock cannot run ahead of the deadlines (49 periods after the first tick).
     assert!(s.wall_time_s >= 49.0 * 0.008, "{s}");
     assert_eq!(s.timing.ticks, 49, "one period per tick after the first: {s}");
+    assert!(s.paced && !simulate(&args(0.1)).unwrap().paced);
 }

@@ -84,6 +84,7 @@ pub fn run(a: RunArgs) -> anyhow::Result<()> {
         cfg.rates.control_hz,
         cfg.startup.ramp_s
     );
+    eprintln!("fall detection: off (the servo bus has no IMU); bus faults → safe state ({:?})", cfg.safety.on_fall);
     for line in control::rt::apply(&rt).map_err(anyhow::Error::msg)? {
         eprintln!("{line}");
     }

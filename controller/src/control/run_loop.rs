@@ -175,6 +175,9 @@ pub struct RunSummary {
     pub safe_state_tick: Option<u64>,
     /// Per robot.
     pub robots: Vec<RobotSummary>,
+    /// True if the loop waited for wall-clock deadlines (else period/jitter are lock-step
+    /// compute times, not pacing quality).
+    pub paced: bool,
     /// Loop timing.
     pub timing: TimingStats,
 }
@@ -202,6 +205,7 @@ impl std::fmt::Display for RunSummary {
         writeln!(f, "sim_time_s {:.3}", self.sim_time_s)?;
         writeln!(f, "wall_time_s {:.3}", self.wall_time_s)?;
         writeln!(f, "real_time_factor {:.2}", self.real_time_factor())?;
+        writeln!(f, "paced {}", self.paced)?;
         writeln!(f, "fault_tick {}", opt(self.fault_tick))?;
         writeln!(f, "safe_state_tick {}", opt(self.safe_state_tick))?;
         writeln!(
@@ -319,7 +323,8 @@ pub fn run(
         t.header(units, opts.styles, plant.joint_names(0)).map_err(ControlError::Telemetry)?;
     }
     let mut robots = vec![RobotSummary { max_tilt_rad: f64::NAN, final_tilt_rad: f64::NAN, final_height_m: f64::NAN, ..Default::default() }; n];
-    let mut clock = LoopClock::new(std::time::Duration::from_secs_f64(dt), opts.paced || plant.real_time(), std::time::Duration::from_micros(300));
+    let paced = opts.paced || plant.real_time();
+    let mut clock = LoopClock::new(std::time::Duration::from_secs_f64(dt), paced, std::time::Duration::from_micros(300));
     let (mut fault_tick, mut safe_state_tick) = (None, None);
     let ramp_s = cfg.startup.ramp_s;
     let fade_s = cfg.startup.gait_fade_s;
@@ -460,6 +465,7 @@ pub fn run(
         fault_tick,
         safe_state_tick,
         robots,
+        paced,
         timing: clock.stats(),
     })
 }
