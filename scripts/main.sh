@@ -1,16 +1,19 @@
 #!/usr/bin/env bash
-# The main job (README "Set-up"): installs what it needs, builds, and runs synergait's current
-# headline: the synergy comparison of the paper's Fig. 1 on the shared straight walks, then learns
-# the five-style Bandai model. (The OP3 walking in MuJoCo joins here with `synergait sim`.)
+# The main job (README "Set-up"): installs what it needs, builds, then
+#  1. runs the OP3 in MuJoCo on the shipped default config (`synergait sim`: the control loop
+#     driving the learned stepping gait through the CPG; telemetry in out/sim.csv), and
+#  2. runs the learning pipeline on the shared motion capture: the paper's Fig. 1 comparison
+#     (out/fig1.svg) and the five-style Bandai model (out/bandai-styles.toml).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 scripts/setup-mujoco.sh
+mkdir -p out
+cargo run --release -p synergait -- sim --duration 20 --log out/sim.csv
 M=../shared/data/mocap
 if [ ! -d "$M" ]; then
-  echo "main: $M is absent; it holds the demonstrations this job learns from" >&2
-  exit 1
+  echo "main: $M is absent; skipping the learning part, which reads the demonstrations from there" >&2
+  exit 0
 fi
-mkdir -p out
 cargo run --release -p synergait -- compare --plot out/fig1.svg "$M/bandai_dataset-1_walk_normal_001.bvh"
 cargo run --release -p synergait -- learn \
   --style neutral="$M/bandai_dataset-1_walk_normal_001.bvh" \
