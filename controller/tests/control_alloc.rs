@@ -2,32 +2,14 @@
 //! heap allocations (all at set-up) as a run of 50, telemetry included (counting allocator).
 //! One test in this file, so no other test thread allocates meanwhile.
 
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicUsize, Ordering};
-
 use synergait::cli::sim::{build_generator, build_world, load_control};
 use synergait::control::telemetry::Telemetry;
 use synergait::control::{run, LoopOptions, SimPlant};
 
-struct Counting;
-static ALLOCS: AtomicUsize = AtomicUsize::new(0);
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, l: Layout) -> *mut u8 {
-        ALLOCS.fetch_add(1, Ordering::Relaxed);
-        unsafe { System.alloc(l) }
-    }
-    unsafe fn dealloc(&self, p: *mut u8, l: Layout) {
-        unsafe { System.dealloc(p, l) }
-    }
-    unsafe fn realloc(&self, p: *mut u8, l: Layout, n: usize) -> *mut u8 {
-        ALLOCS.fetch_add(1, Ordering::Relaxed);
-        unsafe { System.realloc(p, l, n) }
-    }
-}
+mod common;
 
 #[global_allocator]
-static GLOBAL: Counting = Counting;
+static GLOBAL: common::Counting = common::Counting;
 
 fn allocations(ticks: u64) -> usize {
     let cfg = load_control(None).unwrap();
@@ -38,9 +20,9 @@ fn allocations(ticks: u64) -> usize {
     let mut tel = Telemetry::new(Box::new(std::io::sink()));
     let never = || false;
     let opts = LoopOptions { ticks, paced: false, seed: 3, stand_only: false, stop: &never, styles: &styles };
-    let before = ALLOCS.load(Ordering::SeqCst);
+    let before = common::allocations_so_far();
     let s = run(&mut plant, &cfg, &mut g, &opts, Some(&mut tel)).unwrap();
-    let n = ALLOCS.load(Ordering::SeqCst) - before;
+    let n = common::allocations_so_far() - before;
     assert_eq!(s.ticks, ticks);
     assert_eq!(tel.rows(), 2 * ticks);
     n

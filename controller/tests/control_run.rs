@@ -3,36 +3,11 @@
 //! the failing cycle.
 
 use std::io::{BufRead, BufReader};
-use std::process::{Child, Command, Output, Stdio};
+use std::process::{Command, Output, Stdio};
 
-const BIN: &str = env!("CARGO_BIN_EXE_synergait");
+mod common;
 
-struct Emu {
-    child: Child,
-    port: String,
-}
-
-impl Drop for Emu {
-    fn drop(&mut self) {
-        let _ = self.child.kill();
-        let _ = self.child.wait();
-    }
-}
-
-fn emulate(extra: &[&str]) -> Emu {
-    let mut child = Command::new(BIN)
-        .args(["emulate", "--ids", "1-20", "--duration", "60"])
-        .args(extra)
-        .stdout(Stdio::piped())
-        .stderr(Stdio::null())
-        .spawn()
-        .expect("spawn synergait emulate");
-    let stdout = child.stdout.take().unwrap();
-    let mut line = String::new();
-    BufReader::new(stdout).read_line(&mut line).unwrap();
-    let port = line.trim().strip_prefix("PORT ").unwrap_or_else(|| panic!("first line was {line:?}")).to_string();
-    Emu { child, port }
-}
+use common::{emulate, BIN};
 
 /// The OP3 robot config with a generous reply margin (the emulator is another process on a
 /// shared machine; see cli_bus.rs).

@@ -1,32 +1,14 @@
 //! Zero heap allocations per generator tick after start-up (counting global allocator).
 
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicUsize, Ordering};
-
 use synergait::config::cpg::{CpgConfig, ObserverKind, Topology};
 use synergait::cpg::{CouplingGraph, VdpState};
 use synergait::generator::Generator;
 use synergait::synergy::model::{SourceSignal, Style, SynergyModel, FORMAT};
 
-struct Counting;
-static ALLOCS: AtomicUsize = AtomicUsize::new(0);
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, l: Layout) -> *mut u8 {
-        ALLOCS.fetch_add(1, Ordering::Relaxed);
-        unsafe { System.alloc(l) }
-    }
-    unsafe fn dealloc(&self, p: *mut u8, l: Layout) {
-        unsafe { System.dealloc(p, l) }
-    }
-    unsafe fn realloc(&self, p: *mut u8, l: Layout, n: usize) -> *mut u8 {
-        ALLOCS.fetch_add(1, Ordering::Relaxed);
-        unsafe { System.realloc(p, l, n) }
-    }
-}
+mod common;
 
 #[global_allocator]
-static GLOBAL: Counting = Counting;
+static GLOBAL: common::Counting = common::Counting;
 
 /// 20 channels, 3 sources, 12 harmonics, 2 styles with their own delays.
 fn model() -> SynergyModel {
@@ -56,9 +38,9 @@ fn model() -> SynergyModel {
 }
 
 fn count<F: FnMut()>(mut f: F) -> usize {
-    let before = ALLOCS.load(Ordering::SeqCst);
+    let before = common::allocations_so_far();
     f();
-    ALLOCS.load(Ordering::SeqCst) - before
+    common::allocations_so_far() - before
 }
 
 #[test]
