@@ -24,6 +24,7 @@ fn model(k: usize) -> SynergyModel {
         styles: vec![Style { name: "a".into(), period_s: 1.1, means: vec![0.1; c], weights: (0..c).map(|i| vec![0.2, 0.1 * i as f64 / c as f64, -0.1]).collect(), quality: 0.95, phase_offset_cycles: 0.0 }],
         quality: 0.95,
         inputs: vec![],
+        observers: None,
     }
 }
 

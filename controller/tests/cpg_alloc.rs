@@ -34,6 +34,7 @@ fn model() -> SynergyModel {
         styles: vec![style("a", 1.1, 1.0), style("b", 0.9, 1.3)],
         quality: 0.95,
         inputs: vec![],
+        observers: None,
     }
 }
 

@@ -22,6 +22,7 @@ fn model() -> SynergyModel {
         styles: vec![Style { name: "walk".into(), period_s: 1.08, means: vec![0.0; c], weights: (0..c).map(|i| vec![0.3, 0.1 + 0.02 * i as f64, -0.05]).collect(), quality: 0.95, phase_offset_cycles: 0.0 }],
         quality: 0.95,
         inputs: vec![],
+        observers: None,
     }
 }
 

@@ -8,6 +8,7 @@ pub mod emulate;
 pub mod evaluate;
 pub mod inputs;
 pub mod learn;
+pub mod observe;
 pub mod sync;
 pub mod sim;
 pub mod run;
@@ -28,6 +29,8 @@ pub enum Command {
     Compare(compare::CompareArgs),
     /// Learn a synergy model (shared sources; per-style weights, means, periods and delays).
     Learn(learn::LearnArgs),
+    /// Train a model's ε-SVR (or kernel-ridge) observers and store them in the model file.
+    Observe(observe::ObserveArgs),
     /// Talk to a Dynamixel bus: scan, read/write a register, torque on/off, present pose.
     Bus(bus::BusArgs),
     /// Emulate a chain of XM430-W350 servos on a pseudo-terminal (prints `PORT /dev/pts/N`).
@@ -47,6 +50,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
         Command::Compare(a) => compare::run(a),
         Command::Learn(a) => learn::run(a),
+        Command::Observe(a) => observe::run(a),
         Command::Bus(a) => bus::run(a),
         Command::Emulate(a) => emulate::run(a),
         Command::Evaluate(a) => evaluate::run(a),

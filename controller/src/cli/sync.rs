@@ -289,6 +289,7 @@ pub fn pca_model(cycle: &DMatrix<f64>, channels: &[String], n: usize, period_s: 
         styles: vec![Style { name: "pca".into(), period_s, means: means.iter().copied().collect(), weights, quality: 0.0, phase_offset_cycles: 0.0 }],
         quality: 0.0,
         inputs: vec![],
+        observers: None,
     })
 }
 

@@ -125,6 +125,10 @@ impl Generator {
         let b = &cfg.observer;
         let observer = match b.kind {
             ObserverKind::Phase => Observer::Phase(PhaseObserver::new(&cycle, &targets, b.lut_size, b.max_harmonics, b.harmonic_energy_tol, b.amplitude_gain_max)),
+            // observers stored in the model (by `synergait observe`) for this very configuration
+            ObserverKind::Svr | ObserverKind::KernelRidge if model.observers.as_ref().is_some_and(|s| s.oscillator == *o && s.observer == *b) => {
+                Observer::Rbf(model.observers.as_ref().map(|s| s.rbf.clone()).expect("checked above"))
+            }
             ObserverKind::Svr => Observer::Rbf(RbfObserver::train(&cycle, b.training_samples, &targets, b.rbf_gamma, RbfTrainer::Svr { c: b.svr_c, epsilon: b.svr_epsilon }, b.ridge, b.lut_size)?),
             ObserverKind::KernelRidge => Observer::Rbf(RbfObserver::train(&cycle, b.training_samples, &targets, b.rbf_gamma, RbfTrainer::KernelRidge { mu: b.ridge }, b.ridge, b.lut_size)?),
         };
@@ -303,5 +307,21 @@ impl Generator {
     /// Current joint targets of a robot, radians.
     pub fn targets(&self, robot: usize) -> &[f64] {
         &self.out[robot]
+    }
+}
+
+/// Train the RBF observers (ε-SVR or kernel ridge, per `cfg.observer.kind`) of `model` for
+/// `cfg`, for storing in the model file (`synergait observe`); the phase observer needs no
+/// training and gives an error.
+pub fn train_observers(model: &SynergyModel, cfg: &CpgConfig) -> Result<crate::synergy::model::StoredObservers, GeneratorError> {
+    if cfg.observer.kind == ObserverKind::Phase {
+        return Err(GeneratorError::Invalid("observer.kind = \"phase\" needs no training: choose \"svr\" or \"kernel_ridge\"".into()));
+    }
+    let mut fresh = model.clone();
+    fresh.observers = None;
+    let g = Generator::new(&fresh, cfg)?;
+    match &g.observers[0] {
+        Observer::Rbf(rbf) => Ok(crate::synergy::model::StoredObservers { oscillator: cfg.oscillator.clone(), observer: cfg.observer.clone(), rbf: rbf.clone() }),
+        Observer::Phase(_) => Err(GeneratorError::Invalid("expected an RBF observer".into())),
     }
 }

@@ -33,6 +33,7 @@ pub(crate) fn synthetic_model() -> SynergyModel {
         styles: vec![style("neutral", 1.08, 1.0), style("happy", 0.95, 1.4)],
         quality: 0.95,
         inputs: vec![],
+        observers: None,
     }
 }
 

@@ -99,7 +99,7 @@ impl Observer {
 
 /// Geometric angle → time phase table of a limit cycle (shared by both kinds for phase
 /// read-outs, e.g. the synchronisation error).
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct PhaseTable {
     /// Time phase at angles `−π/2 + 2π b/M`, `b = 0..=M` (last entry = 1).
     phase: Vec<f64>,

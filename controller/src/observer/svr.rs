@@ -60,8 +60,8 @@ pub const SVR_MAX_SWEEPS: usize = 200;
 /// Ridge of the SVR warm start (standardised units).
 pub const SVR_WARM_RIDGE: f64 = 1e-3;
 
-/// Trained RBF observer with the compact evaluator.
-#[derive(Debug, Clone)]
+/// Trained RBF observer with the compact evaluator (serialisable, so a model file can carry it).
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct RbfObserver {
     n: usize,
     channels: usize,

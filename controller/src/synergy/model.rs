@@ -113,6 +113,22 @@ pub struct SynergyModel {
     pub quality: f64,
     /// Demonstrations the model was learned from.
     pub inputs: Vec<InputFile>,
+    /// Trained RBF observers (ε-SVR or kernel ridge) written by `synergait observe`; absent, the
+    /// generator trains them when it loads the model.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub observers: Option<StoredObservers>,
+}
+
+/// RBF observers trained for one oscillator and observer configuration (paper eq. 7–8). The
+/// generator uses them only when its configuration equals the one they were trained with.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct StoredObservers {
+    /// The oscillator settings the limit cycle was computed with.
+    pub oscillator: crate::config::cpg::OscillatorConfig,
+    /// The observer settings (kind and hyper-parameters) used for training.
+    pub observer: crate::config::cpg::ObserverConfig,
+    /// The trained evaluator.
+    pub rbf: crate::observer::svr::RbfObserver,
 }
 
 /// Joint name of a channel name (`l_knee.x` → `l_knee`).
@@ -180,6 +196,7 @@ impl SynergyModel {
             styles: styles_out,
             quality,
             inputs,
+            observers: None,
         }
     }
 
@@ -286,6 +303,7 @@ mod tests {
             styles: vec![Style { name: "neutral".into(), period_s: 1.0, means: vec![0.1, 0.0], weights: vec![vec![1.0], vec![0.5]], quality: 1.0, phase_offset_cycles: 0.0 }],
             quality: 1.0,
             inputs: vec![],
+            observers: None,
         }
     }
 
