@@ -14,7 +14,7 @@ use crate::control::{self, BusPlant, LoopOptions};
 
 /// Arguments of `synergait run`.
 #[derive(Debug, Clone, clap::Args)]
-#[command(after_help = "Examples:\n  synergait run --port /dev/ttyUSB0 --duration 20\n  synergait emulate &   # prints PORT /dev/pts/N\n  synergait run --port /dev/pts/N --duration 5 --log run.csv")]
+#[command(after_help = "Examples:\n  synergait run --port /dev/ttyUSB0 --duration 20\n  synergait emulate &   # prints PORT /dev/pts/N\n  synergait run --port /dev/pts/N --duration 5 --log run.csv\n  synergait run --port /dev/pts/N --duration 60 --rate 1000\n  synergait run --port /dev/ttyUSB0 --watch   # live gait edits, see `synergait sim --help`")]
 pub struct RunArgs {
     /// Control config [default: config/control/default.toml].
     #[arg(long, value_name = "TOML")]
@@ -49,11 +49,25 @@ pub struct RunArgs {
     /// Pin the process to this CPU.
     #[arg(long, value_name = "CPU")]
     pub cpu: Option<usize>,
+    /// Control rate, Hz (overrides the config's `rates.control_hz`).
+    #[arg(long, value_name = "HZ")]
+    pub rate: Option<f64>,
+    /// Reload the live gait parameters when the config files change (as `synergait sim --watch`).
+    #[arg(long)]
+    pub watch: bool,
 }
 
 /// Run `synergait run`.
 pub fn run(a: RunArgs) -> anyhow::Result<()> {
-    let cfg = load_control(a.config.as_deref())?;
+    let file_cfg = load_control(a.config.as_deref())?;
+    let mut cfg = file_cfg.clone();
+    if let Some(hz) = a.rate {
+        anyhow::ensure!(hz.is_finite() && hz > 0.0, "--rate: expected a positive rate in Hz, found {hz}");
+        // The physics rate is a sim-only setting; keep it a whole multiple of the control rate.
+        cfg.rates.control_hz = hz;
+        cfg.rates.physics_hz = hz;
+        cfg.validate()?;
+    }
     let rpath = a.robot.clone().unwrap_or_else(|| cfg.robot.clone());
     let mut robot = RobotConfig::load(&rpath)?;
     robot.bus.control_period_s = cfg.control_dt();
@@ -98,7 +112,14 @@ pub fn run(a: RunArgs) -> anyhow::Result<()> {
         stop: &firmware_bridge::fault::stop_requested,
         styles: &styles,
     };
-    let s = control::run(&mut plant, &cfg, &mut g, &opts, tel.as_mut())?;
+    let s = if a.watch {
+        let base = super::sim::watch_base(&file_cfg, &model, &g, firmware_bridge::ServoBus::joint_names(&plant.bus))?;
+        let mut w = control::watch::FileWatcher::spawn(base).context("starting the config watcher")?;
+        eprintln!("watch: {} (+ its cpg config), checked every {} s", file_cfg.path.display(), control::watch::CHECK_PERIOD_S);
+        control::run_watched(&mut plant, &cfg, &mut g, &opts, tel.as_mut(), &mut w)?
+    } else {
+        control::run(&mut plant, &cfg, &mut g, &opts, tel.as_mut())?
+    };
     let h = firmware_bridge::ServoBus::health(&plant.bus);
     print!("{s}");
     println!("bus_mode {:?} crc_errors {} missed_replies {} alerts {}", h.mode, h.crc_errors, h.missed_replies, h.alerts);

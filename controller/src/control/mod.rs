@@ -10,6 +10,7 @@
 //! - [`telemetry`]: per-tick CSV through a buffered writer.
 //! - [`rt`]: optional SCHED_FIFO priority, memory locking and CPU pinning for hardware runs.
 //! - [`run_loop`]: the [`run_loop::Plant`] trait (MuJoCo world or servo bus) and [`run_loop::run`].
+//! - [`watch`]: live reload of the gait parameters (`--watch`), blended in without target jumps.
 //!
 //! Units: radians, seconds, Hz.
 
@@ -20,9 +21,10 @@ pub mod run_loop;
 pub mod safety;
 pub mod sense;
 pub mod telemetry;
+pub mod watch;
 
 pub use config::{ControlConfig, ControlConfigError, SafePolicy};
-pub use run_loop::{run, BusPlant, LoopOptions, Plant, RunSummary, SimPlant};
+pub use run_loop::{run, run_watched, BusPlant, LoopOptions, Plant, RunSummary, SimPlant};
 
 /// Errors of the control loop (set-up and run).
 #[derive(Debug, thiserror::Error)]

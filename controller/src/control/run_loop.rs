@@ -15,6 +15,7 @@ use super::config::{ControlConfig, ControlConfigError, SafePolicy};
 use super::safety::{Mode, SafeReason, SafetyFilter, SafetyLimits};
 use super::sense::Sense;
 use super::telemetry::{Row, Telemetry};
+use super::watch::{ConfigSource, LiveParams, NoWatch, CHECK_PERIOD_S};
 use super::ControlError;
 use crate::generator::Generator;
 
@@ -270,6 +271,49 @@ fn plan(cfg: &ControlConfig, names: &[String], channels: &[String]) -> Result<(J
     Ok((JointPlan { stand, map }, lim))
 }
 
+/// Start blending from the present values (mid-blend values included) to `p`'s.
+fn start_blend(b: &mut Blend, p: &LiveParams, plans: &[JointPlan], generator: &Generator, t: f64) {
+    if let Some(p0) = plans.first() {
+        for (j, m) in p0.map.iter().enumerate() {
+            b.from[j] = m.map_or((1.0, 0.0), |(_, s, o)| (s, o));
+            b.to[j] = p.map.get(j).copied().flatten().map_or(b.from[j], |(_, s, o)| (s, o));
+        }
+    }
+    for (r, w) in b.w_from.iter_mut().enumerate() {
+        *w = generator.omega0(r);
+    }
+    b.w_to = p.omega0;
+    b.t0 = t;
+    b.len_s = p.blend_s;
+    b.active = true;
+}
+
+/// Apply the blend at time `t`; ends it (releasing a ω₀ override that is no longer wanted).
+fn step_blend(b: &mut Blend, plans: &mut [JointPlan], generator: &mut Generator, t: f64) {
+    let a = if b.len_s > 0.0 { smoothstep((t - b.t0) / b.len_s) } else { 1.0 };
+    for p in plans.iter_mut() {
+        for (j, m) in p.map.iter_mut().enumerate() {
+            if let (Some((_, s, o)), Some(&(s0, o0)), Some(&(s1, o1))) = (m.as_mut(), b.from.get(j), b.to.get(j)) {
+                *s = s0 + a * (s1 - s0);
+                *o = o0 + a * (o1 - o0);
+            }
+        }
+    }
+    for r in 0..b.w_from.len() {
+        // The style's own ω₀ (blended by the morph), the target when no override is wanted.
+        let style_w: f64 = generator.morph(r).weights().iter().zip(generator.style_omega0()).map(|(b, w)| b * w).sum();
+        let w1 = b.w_to.unwrap_or(style_w);
+        let w0 = b.w_from[r];
+        generator.set_omega0(r, Some(w0 + a * (w1 - w0)));
+        if a >= 1.0 && b.w_to.is_none() {
+            generator.set_omega0(r, None);
+        }
+    }
+    if a >= 1.0 {
+        b.active = false;
+    }
+}
+
 fn smoothstep(x: f64) -> f64 {
     let x = x.clamp(0.0, 1.0);
     x * x * (3.0 - 2.0 * x)
@@ -291,7 +335,34 @@ pub fn run(
     cfg: &ControlConfig,
     generator: &mut Generator,
     opts: &LoopOptions<'_>,
+    telemetry: Option<&mut Telemetry>,
+) -> Result<RunSummary, ControlError> {
+    run_watched(plant, cfg, generator, opts, telemetry, &mut NoWatch)
+}
+
+/// A reload being blended in: per bus joint (scale, offset) and per robot ω₀, from → to.
+struct Blend {
+    from: Vec<(f64, f64)>,
+    to: Vec<(f64, f64)>,
+    w_from: Vec<f64>,
+    w_to: Option<f64>,
+    t0: f64,
+    len_s: f64,
+    active: bool,
+}
+
+/// [`run`] with live reloads from `source` (see [`super::watch`]): every
+/// [`CHECK_PERIOD_S`] of loop time the source is asked for an update; one is applied at the
+/// tick boundary, `oscillator.alpha` at once, joint scale/offset and ω₀ blended (smoothstep)
+/// over the update's blend time, so the targets do not jump. An update is resolved against robot
+/// 0's bus joints and applied by joint index to every robot (the simulated robots are copies).
+pub fn run_watched(
+    plant: &mut dyn Plant,
+    cfg: &ControlConfig,
+    generator: &mut Generator,
+    opts: &LoopOptions<'_>,
     mut telemetry: Option<&mut Telemetry>,
+    source: &mut dyn ConfigSource,
 ) -> Result<RunSummary, ControlError> {
     let n = plant.robots();
     if generator.robots() != n {
@@ -329,6 +400,17 @@ pub fn run(
     let ramp_s = cfg.startup.ramp_s;
     let fade_s = cfg.startup.gait_fade_s;
     let mut ended_by = String::from("duration");
+    let joints0 = plans.first().map_or(0, |p| p.map.len());
+    let mut blend = Blend {
+        from: vec![(1.0, 0.0); joints0],
+        to: vec![(1.0, 0.0); joints0],
+        w_from: vec![0.0; n],
+        w_to: None,
+        t0: 0.0,
+        len_s: 1.0,
+        active: false,
+    };
+    let check_ticks = ((CHECK_PERIOD_S / dt).round() as u64).max(1);
     let mut k: u64 = 0;
     clock.start();
     'ticks: while k < opts.ticks {
@@ -337,6 +419,18 @@ pub fn run(
             break;
         }
         let t = k as f64 * dt;
+        if k % check_ticks == 0 {
+            if let Some(p) = source.poll(k) {
+                start_blend(&mut blend, &p, &plans, generator, t);
+                for r in 0..n {
+                    generator.network_mut().set_alpha(r, p.alpha);
+                }
+                source.applied(k, p);
+            }
+        }
+        if blend.active {
+            step_blend(&mut blend, &mut plans, generator, t);
+        }
         if k > 0 {
             generator.advance(dt);
         }
