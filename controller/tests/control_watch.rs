@@ -199,3 +199,20 @@ fn invalid_and_not_live_edits_are_rejected_and_the_run_goes_on_unchanged() {
     }
     assert_eq!(o.csv, base.csv);
 }
+
+#[test]
+fn sim_help_documents_watch_and_view_and_view_fails_clearly() {
+    let bin = env!("CARGO_BIN_EXE_synergait");
+    let help = std::process::Command::new(bin).args(["sim", "--help"]).output().unwrap();
+    let help = String::from_utf8_lossy(&help.stdout);
+    assert!(help.contains("--watch") && help.contains("--view") && help.contains("--features viewer"), "{help}");
+    let out = std::process::Command::new(bin).args(["sim", "--view", "--duration", "0.1"]).env_remove("DISPLAY").env_remove("WAYLAND_DISPLAY").output().unwrap();
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!err.contains("panicked"), "{err}");
+    if cfg!(feature = "viewer") {
+        assert!(err.contains("no display"), "{err}");
+    } else {
+        assert!(err.contains("--features viewer"), "{err}");
+    }
+}
