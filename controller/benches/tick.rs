@@ -6,26 +6,20 @@
 use criterion::{black_box, criterion_group, criterion_main, Criterion};
 use synergait::config::cpg::{CpgConfig, ObserverKind};
 use synergait::generator::Generator;
-use synergait::synergy::model::{SourceSignal, Style, SynergyModel, FORMAT};
+use synergait::synergy::model::{SourceSignal, Style, SynergyModel};
 
 /// 20 channels, 3 sources, `k` harmonics, one style.
 fn model(k: usize) -> SynergyModel {
     let c = 20;
     let sources = (0..3).map(|j| SourceSignal { re: (0..k).map(|h| 1.0 / (1 + h + j) as f64).collect(), im: (0..k).map(|h| 0.3 / (2 + h) as f64).collect() }).collect();
-    SynergyModel {
-        format: FORMAT.into(),
-        units: "rad".into(),
-        joints: (0..c).map(|i| format!("j{i}")).collect(),
-        channels: (0..c).map(|i| format!("j{i}")).collect(),
-        samples_per_cycle: 100,
-        per_style_delays: false,
+    SynergyModel::new(
+        (0..c).map(|i| format!("j{i}")).collect(),
+        100,
+        false,
         sources,
-        delays_cycles: (0..c).map(|r| vec![0.01 * r as f64, -0.2, 0.1]).collect(),
-        styles: vec![Style { name: "a".into(), period_s: 1.1, means: vec![0.1; c], weights: (0..c).map(|i| vec![0.2, 0.1 * i as f64 / c as f64, -0.1]).collect(), quality: 0.95, phase_offset_cycles: 0.0 }],
-        quality: 0.95,
-        inputs: vec![],
-        observers: None,
-    }
+        (0..c).map(|r| vec![0.01 * r as f64, -0.2, 0.1]).collect(),
+        vec![Style { name: "a".into(), period_s: 1.1, means: vec![0.1; c], weights: (0..c).map(|i| vec![0.2, 0.1 * i as f64 / c as f64, -0.1]).collect(), quality: 0.95, phase_offset_cycles: 0.0 }],
+    )
 }
 
 fn bench(c: &mut Criterion) {

@@ -1,8 +1,7 @@
 //! `synergait emulate` and `synergait bus …` end to end: the binary serves an emulated chain on a
 //! pty, and the bus commands talk to it through the real serial path.
 
-use std::io::{BufRead, BufReader};
-use std::process::{Command, Stdio};
+use std::process::Command;
 
 mod common;
 
@@ -105,19 +104,7 @@ fn run_holds_then_shuts_down_with_torque_off() {
 fn ctrl_c_runs_the_configured_shutdown() {
     let emu = emulate(&[]);
     let robot = robot();
-    let mut child = Command::new(BIN)
-        .args(["bus", "run", "--port", &emu.port, "--robot"])
-        .arg(robot.path())
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    let mut err = BufReader::new(child.stderr.take().unwrap());
-    let mut line = String::new();
-    while !line.contains("running:") {
-        line.clear();
-        assert!(err.read_line(&mut line).unwrap() > 0, "bus run ended early");
-    }
+    let (child, _stderr) = common::spawn_until_running(&["bus", "run", "--port", &emu.port, "--robot"], &[robot.path().as_os_str()]);
     // (No second client on the pty while `bus run` owns it: replies would be stolen.)
     let ok = Command::new("kill").args(["-INT", &child.id().to_string()]).status().unwrap();
     assert!(ok.success());

@@ -2,8 +2,7 @@
 //! ramp, exactly N cycles, clean shutdown (torque off), and a bus fault mid-run → safe state in
 //! the failing cycle.
 
-use std::io::{BufRead, BufReader};
-use std::process::{Command, Output, Stdio};
+use std::process::{Command, Output};
 
 mod common;
 
@@ -104,19 +103,7 @@ fn bus_lost_mid_run_ends_in_the_failing_cycle() {
 fn ctrl_c_runs_the_shutdown_policy() {
     let emu = emulate(&[]);
     let robot = robot();
-    let mut child = Command::new(BIN)
-        .args(["run", "--port", &emu.port, "--robot"])
-        .arg(robot.path())
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    let mut err = BufReader::new(child.stderr.take().unwrap());
-    let mut line = String::new();
-    while !line.contains("running:") {
-        line.clear();
-        assert!(err.read_line(&mut line).unwrap() > 0, "run ended early");
-    }
+    let (child, _stderr) = common::spawn_until_running(&["run", "--port", &emu.port, "--robot"], &[robot.path().as_os_str()]);
     let ok = Command::new("kill").args(["-INT", &child.id().to_string()]).status().unwrap();
     assert!(ok.success());
     let out = child.wait_with_output().unwrap();

@@ -3,7 +3,7 @@
 use synergait::config::cpg::{CpgConfig, ObserverKind, Topology};
 use synergait::cpg::{CouplingGraph, VdpState};
 use synergait::generator::Generator;
-use synergait::synergy::model::{SourceSignal, Style, SynergyModel, FORMAT};
+use synergait::synergy::model::{SourceSignal, Style, SynergyModel};
 
 mod common;
 
@@ -22,20 +22,14 @@ fn model() -> SynergyModel {
         quality: 0.95,
         phase_offset_cycles: 0.0,
     };
-    SynergyModel {
-        format: FORMAT.into(),
-        units: "rad".into(),
-        joints: (0..c).map(|i| format!("j{i}")).collect(),
-        channels: (0..c).map(|i| format!("j{i}")).collect(),
-        samples_per_cycle: 100,
-        per_style_delays: true,
+    SynergyModel::new(
+        (0..c).map(|i| format!("j{i}")).collect(),
+        100,
+        true,
         sources,
-        delays_cycles: (0..2 * c).map(|r| vec![0.01 * r as f64, -0.2, 0.1]).collect(),
-        styles: vec![style("a", 1.1, 1.0), style("b", 0.9, 1.3)],
-        quality: 0.95,
-        inputs: vec![],
-        observers: None,
-    }
+        (0..2 * c).map(|r| vec![0.01 * r as f64, -0.2, 0.1]).collect(),
+        vec![style("a", 1.1, 1.0), style("b", 0.9, 1.3)],
+    )
 }
 
 fn count<F: FnMut()>(mut f: F) -> usize {

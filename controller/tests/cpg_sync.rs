@@ -4,26 +4,20 @@ use std::process::Command;
 
 use synergait::cli::sync::{pca_model, run_sync, SyncOptions};
 use synergait::config::cpg::{CpgConfig, Topology};
-use synergait::synergy::model::{SourceSignal, Style, SynergyModel, FORMAT};
+use synergait::synergy::model::{SourceSignal, Style, SynergyModel};
 
 /// 6 channels, 3 sources (harmonics 1, 2, 3 dominant), one style.
 fn model() -> SynergyModel {
     let c = 6;
     let sources = (0..3).map(|j| SourceSignal { re: (0..6).map(|k| if k == j { 1.0 } else { 0.05 }).collect(), im: (0..6).map(|k| 0.03 * k as f64).collect() }).collect();
-    SynergyModel {
-        format: FORMAT.into(),
-        units: "rad".into(),
-        joints: (0..c).map(|i| format!("j{i}")).collect(),
-        channels: (0..c).map(|i| format!("j{i}")).collect(),
-        samples_per_cycle: 100,
-        per_style_delays: false,
+    SynergyModel::new(
+        (0..c).map(|i| format!("j{i}")).collect(),
+        100,
+        false,
         sources,
-        delays_cycles: (0..c).map(|r| vec![0.03 * r as f64, -0.1, 0.2]).collect(),
-        styles: vec![Style { name: "walk".into(), period_s: 1.08, means: vec![0.0; c], weights: (0..c).map(|i| vec![0.3, 0.1 + 0.02 * i as f64, -0.05]).collect(), quality: 0.95, phase_offset_cycles: 0.0 }],
-        quality: 0.95,
-        inputs: vec![],
-        observers: None,
-    }
+        (0..c).map(|r| vec![0.03 * r as f64, -0.1, 0.2]).collect(),
+        vec![Style { name: "walk".into(), period_s: 1.08, means: vec![0.0; c], weights: (0..c).map(|i| vec![0.3, 0.1 + 0.02 * i as f64, -0.05]).collect(), quality: 0.95, phase_offset_cycles: 0.0 }],
+    )
 }
 
 fn opts(cfg: &CpgConfig, seed: u64) -> SyncOptions {

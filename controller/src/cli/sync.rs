@@ -27,7 +27,7 @@ use super::inputs::{load_hashed, DemoArgs};
 use crate::config::cpg::{CpgConfig, Topology};
 use crate::cpg::CouplingGraph;
 use crate::generator::Generator;
-use crate::synergy::model::{SourceSignal, Style, SynergyModel, FORMAT};
+use crate::synergy::model::{SourceSignal, Style, SynergyModel};
 use crate::synergy::pca::pca;
 use crate::synergy::quality::remove_row_means;
 
@@ -271,26 +271,14 @@ pub fn pca_model(cycle: &DMatrix<f64>, channels: &[String], n: usize, period_s: 
         }
         sources.push(SourceSignal { re, im });
     }
-    let joints = channels.iter().map(|c| crate::synergy::model::joint_of(c).to_string()).fold(Vec::<String>::new(), |mut v, j| {
-        if v.last() != Some(&j) {
-            v.push(j);
-        }
-        v
-    });
-    Ok(SynergyModel {
-        format: FORMAT.into(),
-        units: "rad".into(),
-        joints,
-        channels: channels.to_vec(),
-        samples_per_cycle: t,
-        per_style_delays: false,
-        delays_cycles: vec![vec![0.0; p.n()]; d.nrows()],
+    Ok(SynergyModel::new(
+        channels.to_vec(),
+        t,
+        false,
         sources,
-        styles: vec![Style { name: "pca".into(), period_s, means: means.iter().copied().collect(), weights, quality: 0.0, phase_offset_cycles: 0.0 }],
-        quality: 0.0,
-        inputs: vec![],
-        observers: None,
-    })
+        vec![vec![0.0; p.n()]; d.nrows()],
+        vec![Style { name: "pca".into(), period_s, means: means.iter().copied().collect(), weights, quality: 0.0, phase_offset_cycles: 0.0 }],
+    ))
 }
 
 fn draw_portrait(path: &Path, traces: &[Vec<(f64, f64)>]) -> anyhow::Result<()> {

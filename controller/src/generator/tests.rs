@@ -3,7 +3,7 @@
 use super::*;
 use crate::config::cpg::{CpgConfig, ObserverKind};
 use crate::cpg::oscillator::VdpState;
-use crate::synergy::model::{SourceSignal, Style, SynergyModel, FORMAT};
+use crate::synergy::model::{SourceSignal, Style, SynergyModel};
 
 /// 2 styles × 4 channels, 3 sources, per-style delays.
 pub(crate) fn synthetic_model() -> SynergyModel {
@@ -21,20 +21,14 @@ pub(crate) fn synthetic_model() -> SynergyModel {
         phase_offset_cycles: 0.0,
     };
     let delays = (0..8).map(|r| vec![0.02 * r as f64, -0.1 + 0.01 * r as f64, 0.3 - 0.03 * r as f64]).collect();
-    SynergyModel {
-        format: FORMAT.into(),
-        units: "rad".into(),
-        joints: vec!["a".into(), "b".into()],
-        channels: vec!["a.x".into(), "a.y".into(), "b.x".into(), "b.y".into()],
-        samples_per_cycle: 100,
-        per_style_delays: true,
+    SynergyModel::new(
+        vec!["a.x".into(), "a.y".into(), "b.x".into(), "b.y".into()],
+        100,
+        true,
         sources,
-        delays_cycles: delays,
-        styles: vec![style("neutral", 1.08, 1.0), style("happy", 0.95, 1.4)],
-        quality: 0.95,
-        inputs: vec![],
-        observers: None,
-    }
+        delays,
+        vec![style("neutral", 1.08, 1.0), style("happy", 0.95, 1.4)],
+    )
 }
 
 fn cfg(kind: ObserverKind) -> CpgConfig {

@@ -177,25 +177,43 @@ impl SynergyModel {
                 phase_offset_cycles: sd.phase_offset_cycles,
             })
             .collect();
+        let mut model = SynergyModel::new(
+            channels.to_vec(),
+            fit.samples,
+            fit.delays.nrows() != nch,
+            sources,
+            (0..fit.delays.nrows()).map(|c| (0..n).map(|j| fit.delays[(c, j)] / t).collect()).collect(),
+            styles_out,
+        );
+        model.quality = quality;
+        model.inputs = inputs;
+        model
+    }
+
+    /// A model from its parts: joints are derived from the channel names, the overall quality is
+    /// the mean of the styles' qualities, no inputs and no stored observers. Call
+    /// [`SynergyModel::validate`] before relying on the shapes.
+    pub fn new(channels: Vec<String>, samples_per_cycle: usize, per_style_delays: bool, sources: Vec<SourceSignal>, delays_cycles: Vec<Vec<f64>>, styles: Vec<Style>) -> SynergyModel {
         let mut joints: Vec<String> = Vec::new();
-        for c in channels {
+        for c in &channels {
             let j = joint_of(c);
             if joints.last().map(String::as_str) != Some(j) {
                 joints.push(j.to_string());
             }
         }
+        let quality = if styles.is_empty() { 0.0 } else { styles.iter().map(|s| s.quality).sum::<f64>() / styles.len() as f64 };
         SynergyModel {
             format: FORMAT.into(),
             units: "rad".into(),
             joints,
-            channels: channels.to_vec(),
-            samples_per_cycle: fit.samples,
-            per_style_delays: fit.delays.nrows() != nch,
+            channels,
+            samples_per_cycle,
+            per_style_delays,
             sources,
-            delays_cycles: (0..fit.delays.nrows()).map(|c| (0..n).map(|j| fit.delays[(c, j)] / t).collect()).collect(),
-            styles: styles_out,
+            delays_cycles,
+            styles,
             quality,
-            inputs,
+            inputs: Vec::new(),
             observers: None,
         }
     }
@@ -291,20 +309,14 @@ mod tests {
     use super::*;
 
     fn tiny() -> SynergyModel {
-        SynergyModel {
-            format: FORMAT.into(),
-            units: "rad".into(),
-            joints: vec!["l_knee".into()],
-            channels: vec!["l_knee.x".into(), "l_knee.y".into()],
-            samples_per_cycle: 100,
-            per_style_delays: false,
-            sources: vec![SourceSignal { re: vec![1.0, 0.0], im: vec![0.0, 0.0] }],
-            delays_cycles: vec![vec![0.0], vec![0.25]],
-            styles: vec![Style { name: "neutral".into(), period_s: 1.0, means: vec![0.1, 0.0], weights: vec![vec![1.0], vec![0.5]], quality: 1.0, phase_offset_cycles: 0.0 }],
-            quality: 1.0,
-            inputs: vec![],
-            observers: None,
-        }
+        SynergyModel::new(
+            vec!["l_knee.x".into(), "l_knee.y".into()],
+            100,
+            false,
+            vec![SourceSignal { re: vec![1.0, 0.0], im: vec![0.0, 0.0] }],
+            vec![vec![0.0], vec![0.25]],
+            vec![Style { name: "neutral".into(), period_s: 1.0, means: vec![0.1, 0.0], weights: vec![vec![1.0], vec![0.5]], quality: 1.0, phase_offset_cycles: 0.0 }],
+        )
     }
 
     #[test]

@@ -42,6 +42,20 @@ pub fn emulate(extra: &[&str]) -> Emu {
     Emu { child, port }
 }
 
+/// Spawn `synergait ARGS…` with piped output and wait until it reports `running:` on stderr
+/// (the loop is live); panics if the process ends first. Keep the returned stderr reader alive
+/// until the process has ended: dropping it closes the pipe under the running process.
+pub fn spawn_until_running(args: &[&str], extra: &[&std::ffi::OsStr]) -> (Child, BufReader<std::process::ChildStderr>) {
+    let mut child = Command::new(BIN).args(args).args(extra).stdout(Stdio::piped()).stderr(Stdio::piped()).spawn().expect("spawn synergait");
+    let mut err = BufReader::new(child.stderr.take().unwrap());
+    let mut line = String::new();
+    while !line.contains("running:") {
+        line.clear();
+        assert!(err.read_line(&mut line).unwrap() > 0, "{args:?} ended before it was running");
+    }
+    (child, err)
+}
+
 /// A global allocator that counts allocations and reallocations (install it with
 /// `#[global_allocator] static GLOBAL: common::Counting = common::Counting;`).
 pub struct Counting;
