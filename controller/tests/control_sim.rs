@@ -11,7 +11,7 @@ fn root() -> PathBuf {
 }
 
 fn args(duration: f64) -> SimArgs {
-    SimArgs { config: None, model: None, duration, robots: None, seed: 1, realtime: false, stand: false, log: None }
+    SimArgs { duration, ..SimArgs::default() }
 }
 
 /// The default config with `from` replaced by `to`, paths made absolute, in a temp file.

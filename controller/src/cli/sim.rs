@@ -12,45 +12,11 @@ use crate::control::{self, ControlConfig, LoopOptions, SimPlant};
 use crate::generator::Generator;
 use crate::synergy::model::SynergyModel;
 
-/// Arguments of `synergait sim` (as used by the library; the command line adds `--watch` and
-/// `--view`, see [`SimFlags`]).
-#[derive(Debug, Clone)]
-pub struct SimArgs {
-    /// Control config [default: config/control/default.toml].
-    pub config: Option<PathBuf>,
-    /// Synergy model (overrides the config's `model`).
-    pub model: Option<PathBuf>,
-    /// Simulated seconds.
-    pub duration: f64,
-    /// Robots (on a 1 m grid; default: the config's scene).
-    pub robots: Option<usize>,
-    /// Seed (initial oscillator phases).
-    pub seed: u64,
-    /// Pace the loop to wall-clock time.
-    pub realtime: bool,
-    /// Hold the standing pose (no gait).
-    pub stand: bool,
-    /// Per-tick telemetry CSV.
-    pub log: Option<PathBuf>,
-}
-
-/// The command-line-only flags of `synergait sim`.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
-pub struct SimFlags {
-    /// `--watch`: reload the live gait parameters when the config files change.
-    pub watch: bool,
-    /// `--view`: show the run in MuJoCo's viewer.
-    pub view: bool,
-}
-
-/// The flags of the last parsed `synergait sim` command line (clap fills [`SimArgs`] through
-/// [`SimCli`]; the two extra flags are kept here so that [`SimArgs`] keeps its fields).
-static FLAGS: std::sync::Mutex<SimFlags> = std::sync::Mutex::new(SimFlags { watch: false, view: false });
-
-/// The full `synergait sim` command line.
+/// Arguments of `synergait sim` (command line and library: tests build it with
+/// `SimArgs { duration: 2.0, ..SimArgs::default() }`).
 #[derive(Debug, Clone, clap::Args)]
 #[command(after_help = "Examples:\n  synergait sim\n  synergait sim --duration 30 --robots 4 --log out.csv\n  synergait sim --realtime --stand\n  synergait sim --realtime --watch --duration 600   # edit the configs while it runs\n  synergait sim --realtime --view   # build with `--features viewer`\n\nWatch (--watch): the control config and its CPG config are polled every 0.25 s; live keys are\njoints[i].scale/offset, startup.gait_fade_s, oscillator.alpha and oscillator.omega0_rad_s.<style>,\nblended in over startup.gait_fade_s (>= 0.5 s). An edit to another key or an invalid value is\nrejected with the file and key on stderr; the run goes on with the last good config.\n\nView (--view): MuJoCo's native viewer; needs a build with `cargo build --release -p synergait\n--features viewer` and a display with OpenGL.")]
-pub struct SimCli {
+pub struct SimArgs {
     /// Control config [default: config/control/default.toml].
     #[arg(long, value_name = "TOML")]
     pub config: Option<PathBuf>,
@@ -83,32 +49,11 @@ pub struct SimCli {
     pub view: bool,
 }
 
-impl clap::FromArgMatches for SimArgs {
-    fn from_arg_matches(m: &clap::ArgMatches) -> Result<Self, clap::Error> {
-        let c = SimCli::from_arg_matches(m)?;
-        if let Ok(mut f) = FLAGS.lock() {
-            *f = SimFlags { watch: c.watch, view: c.view };
-        }
-        Ok(SimArgs { config: c.config, model: c.model, duration: c.duration, robots: c.robots, seed: c.seed, realtime: c.realtime, stand: c.stand, log: c.log })
+impl Default for SimArgs {
+    /// The command line's defaults (`synergait sim` with no arguments).
+    fn default() -> Self {
+        Self { config: None, model: None, duration: 10.0, robots: None, seed: 1, realtime: false, stand: false, log: None, watch: false, view: false }
     }
-    fn update_from_arg_matches(&mut self, m: &clap::ArgMatches) -> Result<(), clap::Error> {
-        *self = Self::from_arg_matches(m)?;
-        Ok(())
-    }
-}
-
-impl clap::Args for SimArgs {
-    fn augment_args(cmd: clap::Command) -> clap::Command {
-        SimCli::augment_args(cmd)
-    }
-    fn augment_args_for_update(cmd: clap::Command) -> clap::Command {
-        SimCli::augment_args_for_update(cmd)
-    }
-}
-
-/// The `--watch`/`--view` flags of the parsed command line (all off when none was parsed).
-pub fn flags() -> SimFlags {
-    FLAGS.lock().map(|f| *f).unwrap_or_default()
 }
 
 /// The control config at `path`, or the shipped default (found from the working directory or
@@ -164,11 +109,6 @@ pub fn build_world(cfg: &ControlConfig, robots: Option<usize>) -> anyhow::Result
     Ok(World::new(&scene)?)
 }
 
-/// Run a simulation; returns the summary.
-pub fn simulate(a: &SimArgs) -> anyhow::Result<control::RunSummary> {
-    simulate_with(a, SimFlags::default())
-}
-
 /// What `--watch` checks reloads against: the configs as loaded and the loop's joints.
 pub fn watch_base(cfg: &ControlConfig, model: &SynergyModel, g: &Generator, joints: &[String]) -> anyhow::Result<control::watch::WatchBase> {
     let cpg = match &cfg.cpg {
@@ -196,9 +136,9 @@ fn check_view() -> anyhow::Result<()> {
     anyhow::bail!("--view: the viewer handle is not reachable from the controller yet (synergait-sim does not expose a viewer launcher); use `cargo run -p synergait-sim --features viewer --example view`")
 }
 
-/// [`simulate`] with the command-line flags (`--watch`, `--view`).
-pub fn simulate_with(a: &SimArgs, flags: SimFlags) -> anyhow::Result<control::RunSummary> {
-    if flags.view {
+/// Run a simulation (`--watch` and `--view` included); returns the summary.
+pub fn simulate(a: &SimArgs) -> anyhow::Result<control::RunSummary> {
+    if a.view {
         check_view()?;
     }
     anyhow::ensure!(a.duration.is_finite() && a.duration >= 0.0, "--duration: expected seconds >= 0, found {}", a.duration);
@@ -221,7 +161,7 @@ pub fn simulate_with(a: &SimArgs, flags: SimFlags) -> anyhow::Result<control::Ru
         stop: &firmware_bridge::fault::stop_requested,
         styles: &styles,
     };
-    if flags.watch {
+    if a.watch {
         let base = watch_base(&cfg, &model, &g, plant.world.joint_names(0).unwrap_or(&[]))?;
         let mut w = control::watch::FileWatcher::spawn(base).context("starting the config watcher")?;
         eprintln!("watch: {} (+ its cpg config), checked every {} s", cfg.path.display(), control::watch::CHECK_PERIOD_S);
@@ -246,7 +186,7 @@ pub fn write_summary(log: &Path, s: &control::RunSummary) -> anyhow::Result<()> 
 
 /// Run `synergait sim`.
 pub fn run(a: SimArgs) -> anyhow::Result<()> {
-    let s = simulate_with(&a, flags())?;
+    let s = simulate(&a)?;
     print!("{s}");
     if let Some(p) = &a.log {
         write_summary(p, &s)?;
