@@ -4,6 +4,7 @@
 //! Reading order for one control tick, sensors to servo commands, follows the module list:
 //!
 //! - [`demo`]: demonstrations in (BVH motion capture, CSV joint logs) → data matrices.
+//! - [`pattern`]: the OP3 walking pattern generator (foot trajectories, leg IK) → demonstrations the robot can follow.
 //! - [`synergy`]: learning: the anechoic mixture model (and the PCA / ICA baselines) → a synergy model.
 //! - [`plot`]: figures (the paper's Fig. 1 quality curves).
 //! - [`config`]: validated TOML configuration (the CPG: oscillators, observers, morphing, coupling).
@@ -22,5 +23,6 @@ pub mod cpg;
 pub mod demo;
 pub mod generator;
 pub mod observer;
+pub mod pattern;
 pub mod plot;
 pub mod synergy;

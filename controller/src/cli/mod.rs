@@ -9,6 +9,7 @@ pub mod evaluate;
 pub mod inputs;
 pub mod learn;
 pub mod observe;
+pub mod pattern;
 pub mod sync;
 pub mod sim;
 pub mod run;
@@ -29,6 +30,8 @@ pub enum Command {
     Compare(compare::CompareArgs),
     /// Learn a synergy model (shared sources; per-style weights, means, periods and delays).
     Learn(learn::LearnArgs),
+    /// Write the OP3 walking demonstrations (pattern generator + leg IK), or replay them in MuJoCo.
+    Pattern(pattern::PatternArgs),
     /// Train a model's ε-SVR (or kernel-ridge) observers and store them in the model file.
     Observe(observe::ObserveArgs),
     /// Talk to a Dynamixel bus: scan, read/write a register, torque on/off, present pose.
@@ -51,6 +54,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Compare(a) => compare::run(a),
         Command::Learn(a) => learn::run(a),
         Command::Observe(a) => observe::run(a),
+        Command::Pattern(a) => pattern::run(a),
         Command::Bus(a) => bus::run(a),
         Command::Emulate(a) => emulate::run(a),
         Command::Evaluate(a) => evaluate::run(a),

@@ -1,0 +1,150 @@
+//! `synergait pattern`: write the OP3 walking demonstrations (one CSV per style) from
+//! `config/gaits/op3-walk.toml`, or (`--check`) replay each style open-loop in MuJoCo to see
+//! whether the demonstration itself is physically followable (no CPG, no feedback).
+
+use std::path::PathBuf;
+
+use anyhow::Context;
+use firmware_bridge::{JointCommand, ServoBus};
+use synergait_sim::{SceneConfig, World};
+
+use crate::pattern::walk::JOINTS;
+use crate::pattern::{Pattern, PatternConfig};
+
+/// The shipped pattern config, relative to the repository root.
+pub const DEFAULT_CONFIG: &str = "config/gaits/op3-walk.toml";
+/// The default simulation scene for `--check`.
+pub const DEFAULT_SCENE: &str = "config/sim/scene.toml";
+
+/// Arguments of `synergait pattern`.
+#[derive(Debug, Clone, clap::Args)]
+#[command(after_help = "Examples:\n  synergait pattern -o out/demos                 # out/demos/<style>.csv for every style\n  synergait pattern --style straight -o out/demos\n  synergait pattern --check --duration 20        # replay open-loop in MuJoCo, per style")]
+pub struct PatternArgs {
+    /// Pattern config [default: config/gaits/op3-walk.toml].
+    #[arg(long, value_name = "TOML")]
+    pub config: Option<PathBuf>,
+    /// Only these styles (repeatable; default: all).
+    #[arg(long = "style", value_name = "NAME")]
+    pub styles: Vec<String>,
+    /// Output folder for `<style>.csv`.
+    #[arg(short = 'o', long = "out-dir", value_name = "DIR")]
+    pub out_dir: Option<PathBuf>,
+    /// Replay each style open-loop in MuJoCo and report distance, drift, heading and falls.
+    #[arg(long)]
+    pub check: bool,
+    /// `--check`: simulated seconds per style.
+    #[arg(long, default_value_t = 20.0, value_name = "SECONDS")]
+    pub duration: f64,
+    /// `--check`: the scene [default: config/sim/scene.toml].
+    #[arg(long, value_name = "TOML")]
+    pub scene: Option<PathBuf>,
+}
+
+/// Result of replaying one style open-loop.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CheckResult {
+    /// Time of the fall (torso tilt > 0.6 rad), s, if it fell.
+    pub fell_at_s: Option<f64>,
+    /// Displacement along the initial heading, m.
+    pub forward_m: f64,
+    /// Displacement to the left of the initial heading, m.
+    pub lateral_m: f64,
+    /// Heading change, degrees (unwrapped, + = left).
+    pub heading_deg: f64,
+    /// Simulated time, s.
+    pub time_s: f64,
+}
+
+fn resolve(p: Option<&PathBuf>, default: &str) -> PathBuf {
+    match p {
+        Some(p) => p.clone(),
+        None => {
+            let local = PathBuf::from(default);
+            if local.exists() {
+                local
+            } else {
+                PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..").join(default)
+            }
+        }
+    }
+}
+
+/// Yaw (rad) of a `[w, x, y, z]` quaternion.
+pub fn yaw_of(q: &[f64; 4]) -> f64 {
+    let [w, x, y, z] = *q;
+    (2.0 * (w * z + x * y)).atan2(1.0 - 2.0 * (y * y + z * z))
+}
+
+/// Replay `pattern` open-loop on robot 0 of `scene` for `duration` s: 1 s ramp from the stand
+/// to the pattern's first pose, then the pattern. Joints the pattern does not write hold the
+/// scene's standing pose.
+pub fn check(scene: &SceneConfig, pattern: &Pattern, duration: f64) -> anyhow::Result<CheckResult> {
+    let mut world = World::new(scene)?;
+    let names = world.joint_names(0).context("the scene has no robot")?.to_vec();
+    let stand = world.stand_pose(0).context("the scene has no robot")?.to_vec();
+    let idx: Vec<Option<usize>> = names.iter().map(|n| JOINTS.iter().position(|j| j == n)).collect();
+    let dt = world.control_dt();
+    let ramp = 1.0;
+    let b0 = world.base_state(0)?;
+    let yaw0 = yaw_of(&b0.quat);
+    let (mut yaw_prev, mut turned) = (yaw0, 0.0);
+    let q0 = pattern.pose(0.0)?;
+    let mut cmd = vec![JointCommand::default(); names.len()];
+    let ticks = (duration / dt).round() as u64;
+    let mut fell = None;
+    let mut k = 0;
+    while k < ticks {
+        let t = k as f64 * dt;
+        let (q, a) = if t < ramp { (q0, t / ramp) } else { (pattern.pose(t - ramp)?, 1.0) };
+        for (j, c) in cmd.iter_mut().enumerate() {
+            let target = idx[j].map_or(stand[j], |i| q[i]);
+            c.position = stand[j] + a * (target - stand[j]);
+        }
+        world.bus(0)?.write_targets(&cmd)?;
+        world.tick();
+        k += 1;
+        let b = world.base_state(0)?;
+        let y = yaw_of(&b.quat);
+        turned += (y - yaw_prev + std::f64::consts::PI).rem_euclid(2.0 * std::f64::consts::PI) - std::f64::consts::PI;
+        yaw_prev = y;
+        if b.tilt() > 0.6 {
+            fell = Some(k as f64 * dt);
+            break;
+        }
+    }
+    let b = world.base_state(0)?;
+    let (dx, dy) = (b.position[0] - b0.position[0], b.position[1] - b0.position[1]);
+    let (s, c) = yaw0.sin_cos();
+    Ok(CheckResult { fell_at_s: fell, forward_m: c * dx + s * dy, lateral_m: -s * dx + c * dy, heading_deg: turned.to_degrees(), time_s: k as f64 * dt })
+}
+
+/// Run `synergait pattern`.
+pub fn run(a: PatternArgs) -> anyhow::Result<()> {
+    let cfg = PatternConfig::load(&resolve(a.config.as_ref(), DEFAULT_CONFIG))?;
+    for s in &a.styles {
+        anyhow::ensure!(cfg.style(s).is_some(), "--style {s}: {} has no such style (it has: {})", cfg.path.display(), cfg.styles.iter().map(|s| s.name.as_str()).collect::<Vec<_>>().join(", "));
+    }
+    let names: Vec<&str> = if a.styles.is_empty() { cfg.styles.iter().map(|s| s.name.as_str()).collect() } else { a.styles.iter().map(|s| s.as_str()).collect() };
+    anyhow::ensure!(a.out_dir.is_some() || a.check, "nothing to do: give --out-dir DIR (write the CSVs) and/or --check (replay in MuJoCo)");
+    if let Some(dir) = &a.out_dir {
+        std::fs::create_dir_all(dir).with_context(|| format!("{}: cannot create the folder", dir.display()))?;
+        for n in &names {
+            let p = Pattern::from_config(&cfg, n).expect("checked above");
+            let file = dir.join(format!("{n}.csv"));
+            let rows = p.write_csv(&file, cfg.rate_hz, cfg.cycles)?;
+            println!("{n}: {} ({rows} samples, {} cycles of {:.3} s)", file.display(), cfg.cycles, p.params.period_s);
+        }
+    }
+    if a.check {
+        anyhow::ensure!(a.duration.is_finite() && a.duration > 0.0, "--duration: expected seconds > 0, found {}", a.duration);
+        let scene = SceneConfig::load(resolve(a.scene.as_ref(), DEFAULT_SCENE))?;
+        println!("{:<10} {:>8} {:>10} {:>10} {:>11} {:>9}", "style", "time_s", "forward_m", "lateral_m", "heading_deg", "fell_at_s");
+        for n in &names {
+            let p = Pattern::from_config(&cfg, n).expect("checked above");
+            let r = check(&scene, &p, a.duration)?;
+            let fell = r.fell_at_s.map_or_else(|| "-".to_string(), |t| format!("{t:.2}"));
+            println!("{:<10} {:>8.2} {:>10.3} {:>10.3} {:>11.1} {:>9}", n, r.time_s, r.forward_m, r.lateral_m, r.heading_deg, fell);
+        }
+    }
+    Ok(())
+}

@@ -1,0 +1,199 @@
+//! The walking pattern's TOML (`config/gaits/op3-walk.toml`): leg geometry, the standing pose of
+//! the joints the pattern does not move, shared gait parameters (`[walk]`) and one `[[style]]`
+//! table per demonstration, overriding any `[walk]` key.
+//!
+//! Units: metres, radians (angles given in degrees are named `_deg`), seconds, Hz.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use super::ik::LegGeometry;
+
+/// Errors reading a pattern config.
+#[derive(Debug, thiserror::Error)]
+pub enum PatternConfigError {
+    /// The file cannot be read.
+    #[error("{path}: cannot read: {source}")]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// The cause.
+        source: std::io::Error,
+    },
+    /// TOML syntax or type error (the message names line and key).
+    #[error("{path}: {message}")]
+    Parse {
+        /// The file.
+        path: PathBuf,
+        /// The parser's message.
+        message: String,
+    },
+    /// A value out of its range.
+    #[error("{path}: `{key}`: {reason}")]
+    Key {
+        /// The file.
+        path: PathBuf,
+        /// The offending key.
+        key: String,
+        /// What was expected.
+        reason: String,
+    },
+}
+
+/// Gait parameters of one style (all keys of `[walk]`; a `[[style]]` overrides any of them).
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct WalkParams {
+    /// Double-step (gait cycle) period, s.
+    pub period_s: f64,
+    /// Forward body travel per single step, m.
+    pub step_m: f64,
+    /// Heading change per double step, degrees (+ = turning left).
+    pub turn_deg: f64,
+    /// Swing foot lift, m.
+    pub foot_height_m: f64,
+    /// Lateral body sway amplitude (towards the stance foot), m.
+    pub sway_m: f64,
+    /// Sway phase lead over the step, fraction of a cycle.
+    pub sway_lead: f64,
+    /// Double-support fraction of each single step, 0..1.
+    pub dsp_ratio: f64,
+    /// Vertical hip-point-to-ankle-point distance in stance, m.
+    pub height_m: f64,
+    /// Fore-aft offset of both ankle points from below the hips, m (+ = feet forward).
+    pub foot_x_m: f64,
+    /// Extra lateral spacing of each foot outward from below its hip, m.
+    pub foot_y_m: f64,
+    /// Torso lean forward, rad (extra hip flexion; soles stay level).
+    pub torso_pitch_rad: f64,
+    /// Shoulder pitch swing amplitude, rad (arms swing opposite to the legs).
+    pub arm_swing_rad: f64,
+}
+
+/// One demonstration to write: a name and its parameters.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StyleSpec {
+    /// Style name (the CSV file stem and the model style name).
+    pub name: String,
+    /// Its parameters (`[walk]` with the style's overrides).
+    pub params: WalkParams,
+}
+
+/// A parsed pattern config.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PatternConfig {
+    /// The file it came from.
+    pub path: PathBuf,
+    /// Leg geometry.
+    pub geometry: LegGeometry,
+    /// Sample rate of the written demonstrations, Hz.
+    pub rate_hz: f64,
+    /// Gait cycles per demonstration.
+    pub cycles: usize,
+    /// Standing pose (bus frame, rad) of the OP3 joints; the pattern writes the leg joints and
+    /// shoulder pitches and leaves the others out of the CSV.
+    pub stand: BTreeMap<String, f64>,
+    /// The styles, in file order.
+    pub styles: Vec<StyleSpec>,
+}
+
+#[derive(serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+struct Raw {
+    geometry: LegGeometry,
+    output: RawOutput,
+    stand: BTreeMap<String, f64>,
+    walk: WalkParams,
+    style: Vec<toml::Table>,
+}
+
+#[derive(serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawOutput {
+    rate_hz: f64,
+    cycles: usize,
+}
+
+impl PatternConfig {
+    /// Read and validate `path`.
+    pub fn load(path: &Path) -> Result<Self, PatternConfigError> {
+        let text = std::fs::read_to_string(path).map_err(|source| PatternConfigError::Io { path: path.to_path_buf(), source })?;
+        Self::parse(&text, path)
+    }
+
+    /// Parse and validate TOML `text` (errors name `path`).
+    pub fn parse(text: &str, path: &Path) -> Result<Self, PatternConfigError> {
+        let p = || path.to_path_buf();
+        let raw: Raw = toml::from_str(text).map_err(|e| PatternConfigError::Parse { path: p(), message: e.to_string() })?;
+        let key = |k: String, r: String| PatternConfigError::Key { path: p(), key: k, reason: r };
+        if !(raw.output.rate_hz.is_finite() && raw.output.rate_hz >= 20.0) {
+            return Err(key("output.rate_hz".into(), format!("expected a rate >= 20 Hz, found {}", raw.output.rate_hz)));
+        }
+        if raw.output.cycles < 2 {
+            return Err(key("output.cycles".into(), format!("expected at least 2 cycles, found {}", raw.output.cycles)));
+        }
+        let g = raw.geometry;
+        for (k, v) in [("thigh_m", g.thigh_m), ("shin_m", g.shin_m), ("hip_y_m", g.hip_y_m), ("ankle_height_m", g.ankle_height_m)] {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(key(format!("geometry.{k}"), format!("expected a length > 0 m, found {v}")));
+            }
+        }
+        let base = toml::Table::try_from(&raw.walk).map_err(|e| PatternConfigError::Parse { path: p(), message: e.to_string() })?;
+        let mut styles = Vec::with_capacity(raw.style.len());
+        if raw.style.is_empty() {
+            return Err(key("style".into(), "expected at least one [[style]] table".into()));
+        }
+        for (i, t) in raw.style.iter().enumerate() {
+            let name = match t.get("name") {
+                Some(toml::Value::String(s)) if !s.is_empty() && s.chars().all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_') => s.clone(),
+                other => return Err(key(format!("style[{i}].name"), format!("expected a name of letters, digits, '-' or '_', found {other:?}"))),
+            };
+            if styles.iter().any(|s: &StyleSpec| s.name == name) {
+                return Err(key(format!("style[{i}].name"), format!("style '{name}' is defined twice")));
+            }
+            let mut merged = base.clone();
+            for (k, v) in t {
+                if k == "name" {
+                    continue;
+                }
+                if !base.contains_key(k) {
+                    return Err(key(format!("style[{i}].{k}"), format!("unknown key (expected one of the [walk] keys: {})", base.keys().cloned().collect::<Vec<_>>().join(", "))));
+                }
+                merged.insert(k.clone(), v.clone());
+            }
+            let params: WalkParams = merged.try_into().map_err(|e: toml::de::Error| key(format!("style[{i}]"), e.to_string()))?;
+            validate(&params).map_err(|(k, r)| key(format!("style[{i}] ({name}).{k}"), r))?;
+            styles.push(StyleSpec { name, params });
+        }
+        Ok(PatternConfig { path: p(), geometry: g, rate_hz: raw.output.rate_hz, cycles: raw.output.cycles, stand: raw.stand, styles })
+    }
+
+    /// The style called `name`.
+    pub fn style(&self, name: &str) -> Option<&StyleSpec> {
+        self.styles.iter().find(|s| s.name == name)
+    }
+}
+
+/// Range checks of one style's parameters: `Err((key, reason))`.
+fn validate(w: &WalkParams) -> Result<(), (String, String)> {
+    let check = |k: &str, v: f64, lo: f64, hi: f64| {
+        if v.is_finite() && v >= lo && v <= hi {
+            Ok(())
+        } else {
+            Err((k.to_string(), format!("expected {lo}..={hi}, found {v}")))
+        }
+    };
+    check("period_s", w.period_s, 0.2, 5.0)?;
+    check("step_m", w.step_m, -0.1, 0.1)?;
+    check("turn_deg", w.turn_deg, -90.0, 90.0)?;
+    check("foot_height_m", w.foot_height_m, 0.0, 0.1)?;
+    check("sway_m", w.sway_m, 0.0, 0.06)?;
+    check("sway_lead", w.sway_lead, -0.25, 0.25)?;
+    check("dsp_ratio", w.dsp_ratio, 0.0, 0.8)?;
+    check("height_m", w.height_m, 0.1, 0.22)?;
+    check("foot_x_m", w.foot_x_m, -0.05, 0.05)?;
+    check("foot_y_m", w.foot_y_m, -0.02, 0.05)?;
+    check("torso_pitch_rad", w.torso_pitch_rad, -0.3, 0.5)?;
+    check("arm_swing_rad", w.arm_swing_rad, 0.0, 1.0)?;
+    Ok(())
+}

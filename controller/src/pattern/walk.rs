@@ -1,0 +1,266 @@
+//! The gait itself: cycle phase → foot targets (torso frame) → joint angles (bus frame).
+//!
+//! Timing in one cycle (phase φ ∈ [0, 1), period `period_s`): the right foot swings during
+//! φ ∈ [d/4, 1/2 − d/4], the left during [1/2 + d/4, 1 − d/4] (d = `dsp_ratio`), both feet
+//! are on the ground around φ = 0 and φ = 1/2. In stance a foot moves backwards under the
+//! body at constant speed (the body travels `step_m` per single step); in swing it moves
+//! forwards on a cosine profile and lifts by `foot_height_m` (raised cosine, zero vertical
+//! speed at lift-off and touch-down). Curved walking turns the feet the same way about the
+//! vertical (hip yaw): `turn_deg` per cycle. The body sways sideways over the stance foot by
+//! `sway_m` (sinusoid, phase lead `sway_lead`); the shoulders swing opposite to the legs.
+
+use std::f64::consts::PI;
+use std::io::Write;
+use std::path::Path;
+
+use super::config::{PatternConfig, WalkParams};
+use super::ik::{leg_ik, FootTarget, IkError, LegGeometry, Side};
+
+/// Errors generating or writing a pattern.
+#[derive(Debug, thiserror::Error)]
+pub enum PatternError {
+    /// The IK has no solution for some phase (the message names the style, time and leg).
+    #[error("style '{style}': at t = {t:.3} s the {side} foot target has no IK solution: {source}")]
+    Ik {
+        /// Style name.
+        style: String,
+        /// Time in the demonstration, s.
+        t: f64,
+        /// "left" or "right".
+        side: &'static str,
+        /// The IK's reason.
+        source: IkError,
+    },
+    /// The output file cannot be written.
+    #[error("{path}: cannot write: {source}")]
+    Io {
+        /// The file.
+        path: std::path::PathBuf,
+        /// The cause.
+        source: std::io::Error,
+    },
+}
+
+/// The joints a pattern writes, in output (CSV column) order: the twelve leg joints and the two
+/// shoulder pitches, OP3 bus names.
+pub const JOINTS: [&str; 14] = [
+    "r_hip_yaw",
+    "l_hip_yaw",
+    "r_hip_roll",
+    "l_hip_roll",
+    "r_hip_pitch",
+    "l_hip_pitch",
+    "r_knee",
+    "l_knee",
+    "r_ank_pitch",
+    "l_ank_pitch",
+    "r_ank_roll",
+    "l_ank_roll",
+    "r_sho_pitch",
+    "l_sho_pitch",
+];
+
+/// One style's gait, ready to sample.
+#[derive(Debug, Clone)]
+pub struct Pattern {
+    /// Style name.
+    pub name: String,
+    /// Leg geometry.
+    pub geometry: LegGeometry,
+    /// Gait parameters.
+    pub params: WalkParams,
+    /// Standing shoulder pitches (right, left), rad (the arm swing's centre).
+    pub shoulder_stand: [f64; 2],
+}
+
+/// Where one foot is at a phase: fore-aft and lift (m), yaw (rad).
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct FootPhase {
+    x: f64,
+    z: f64,
+    yaw: f64,
+}
+
+impl Pattern {
+    /// The pattern of style `name` in `cfg`.
+    pub fn from_config(cfg: &PatternConfig, name: &str) -> Option<Pattern> {
+        let s = cfg.style(name)?;
+        let sho = |k: &str| cfg.stand.get(k).copied().unwrap_or(0.0);
+        Some(Pattern { name: s.name.clone(), geometry: cfg.geometry, params: s.params.clone(), shoulder_stand: [sho("r_sho_pitch"), sho("l_sho_pitch")] })
+    }
+
+    /// Fraction of a cycle one foot swings.
+    fn swing_fraction(&self) -> f64 {
+        0.5 * (1.0 - self.params.dsp_ratio)
+    }
+
+    /// Foot `side` at phase `phi` ∈ [0, 1).
+    fn foot(&self, side: Side, phi: f64) -> FootPhase {
+        let w = &self.params;
+        let d = w.dsp_ratio;
+        let f = self.swing_fraction();
+        // Swing start of this foot; stance is the rest of the cycle.
+        let start = match side {
+            Side::Right => 0.25 * d,
+            Side::Left => 0.5 + 0.25 * d,
+        };
+        let u = (phi - start).rem_euclid(1.0);
+        // Half the stance travel (relative to the body), m and rad.
+        let x_amp = w.step_m * (1.0 - f);
+        let yaw_amp = 0.5 * w.turn_deg.to_radians() * (1.0 - f);
+        if u < f {
+            let s = u / f;
+            let e = 0.5 * (1.0 - (PI * s).cos());
+            FootPhase { x: -x_amp + 2.0 * x_amp * e, z: w.foot_height_m * 0.5 * (1.0 - (2.0 * PI * s).cos()), yaw: -yaw_amp + 2.0 * yaw_amp * e }
+        } else {
+            let s = (u - f) / (1.0 - f);
+            FootPhase { x: x_amp - 2.0 * x_amp * s, z: 0.0, yaw: yaw_amp - 2.0 * yaw_amp * s }
+        }
+    }
+
+    /// Joint angles at time `t` (s) in [`JOINTS`] order, bus frame, rad.
+    pub fn pose(&self, t: f64) -> Result<[f64; 14], PatternError> {
+        let w = &self.params;
+        let phi = (t / w.period_s).rem_euclid(1.0);
+        let sway = w.sway_m * (2.0 * PI * (phi + w.sway_lead)).sin();
+        let mut q = [0.0; 14];
+        for (k, side) in [Side::Right, Side::Left].into_iter().enumerate() {
+            let fp = self.foot(side, phi);
+            let target = FootTarget { ankle: [w.foot_x_m + fp.x, side.sign() * w.foot_y_m - sway, -w.height_m + fp.z], yaw: fp.yaw };
+            let a = leg_ik(&self.geometry, side, &target, w.torso_pitch_rad).map_err(|source| PatternError::Ik {
+                style: self.name.clone(),
+                t,
+                side: if side == Side::Left { "left" } else { "right" },
+                source,
+            })?;
+            q[k] = a.hip_yaw;
+            q[2 + k] = a.hip_roll;
+            q[4 + k] = a.hip_pitch;
+            q[6 + k] = a.knee;
+            q[8 + k] = a.ank_pitch;
+            q[10 + k] = a.ank_roll;
+        }
+        // Arms: a shoulder is forward when the same-side leg is back (cos 2πφ = 1 at φ = 0,
+        // where the right foot is rearmost). Both bus axes mirror, so both get the same sign.
+        let arm = w.arm_swing_rad * (2.0 * PI * phi).cos();
+        q[12] = self.shoulder_stand[0] + arm;
+        q[13] = self.shoulder_stand[1] + arm;
+        Ok(q)
+    }
+
+    /// Sample `cycles` whole cycles at `rate_hz`: (times s, poses).
+    pub fn sample(&self, rate_hz: f64, cycles: usize) -> Result<(Vec<f64>, Vec<[f64; 14]>), PatternError> {
+        let n = (cycles as f64 * self.params.period_s * rate_hz).round() as usize;
+        let mut times = Vec::with_capacity(n + 1);
+        let mut poses = Vec::with_capacity(n + 1);
+        for k in 0..=n {
+            let t = k as f64 / rate_hz;
+            times.push(t);
+            poses.push(self.pose(t)?);
+        }
+        Ok((times, poses))
+    }
+
+    /// Write the demonstration CSV (`time,<JOINTS>`, s and rad) to `path`.
+    pub fn write_csv(&self, path: &Path, rate_hz: f64, cycles: usize) -> Result<usize, PatternError> {
+        let (times, poses) = self.sample(rate_hz, cycles)?;
+        let io = |source| PatternError::Io { path: path.to_path_buf(), source };
+        let mut out = std::io::BufWriter::new(std::fs::File::create(path).map_err(io)?);
+        let mut text = String::from("# synergait walking pattern, style '");
+        text.push_str(&self.name);
+        text.push_str("' (synergait pattern; radians, bus frame)\ntime");
+        for j in JOINTS {
+            text.push(',');
+            text.push_str(j);
+        }
+        writeln!(out, "{text}").map_err(io)?;
+        for (t, q) in times.iter().zip(&poses) {
+            write!(out, "{t:.6}").map_err(io)?;
+            for v in q {
+                write!(out, ",{v:.6}").map_err(io)?;
+            }
+            writeln!(out).map_err(io)?;
+        }
+        out.flush().map_err(io)?;
+        Ok(times.len())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn params() -> WalkParams {
+        WalkParams {
+            period_s: 0.6,
+            step_m: 0.04,
+            turn_deg: 0.0,
+            foot_height_m: 0.04,
+            sway_m: 0.02,
+            sway_lead: 0.0,
+            dsp_ratio: 0.2,
+            height_m: 0.2,
+            foot_x_m: 0.0,
+            foot_y_m: 0.0,
+            torso_pitch_rad: 0.0,
+            arm_swing_rad: 0.2,
+        }
+    }
+
+    fn pat(p: WalkParams) -> Pattern {
+        Pattern { name: "t".into(), geometry: LegGeometry::OP3, params: p, shoulder_stand: [0.0, 0.0] }
+    }
+
+    #[test]
+    fn feet_alternate_and_travel_continuously() {
+        let p = pat(params());
+        let n = 600;
+        let mut prev = (p.foot(Side::Right, 0.0), p.foot(Side::Left, 0.0));
+        let (mut both_up, mut max_jump) = (0, 0.0f64);
+        for k in 1..=n {
+            let phi = k as f64 / n as f64;
+            let (r, l) = (p.foot(Side::Right, phi % 1.0), p.foot(Side::Left, phi % 1.0));
+            if r.z > 1e-9 && l.z > 1e-9 {
+                both_up += 1;
+            }
+            max_jump = max_jump.max((r.x - prev.0.x).abs()).max((l.x - prev.1.x).abs()).max((r.z - prev.0.z).abs());
+            prev = (r, l);
+        }
+        assert_eq!(both_up, 0, "never both feet in the air");
+        assert!(max_jump < 0.002, "foot trajectories are continuous (largest step {max_jump} m per 1/600 cycle)");
+        // The right foot is lifted at a quarter cycle, the left at three quarters.
+        assert!(p.foot(Side::Right, 0.25).z > 0.03 && p.foot(Side::Left, 0.25).z == 0.0);
+        assert!(p.foot(Side::Left, 0.75).z > 0.03 && p.foot(Side::Right, 0.75).z == 0.0);
+    }
+
+    #[test]
+    fn stance_foot_moves_back_at_walking_speed() {
+        let w = params();
+        let p = pat(w.clone());
+        // Left stance around φ = 0.25: d x / d t = −(2·step)/period.
+        let h = 1e-4;
+        let v = (p.foot(Side::Left, 0.25 + h).x - p.foot(Side::Left, 0.25 - h).x) / (2.0 * h * w.period_s);
+        assert!((v + 2.0 * w.step_m / w.period_s).abs() < 1e-9, "{v}");
+    }
+
+    #[test]
+    fn turning_yaws_both_feet_and_straight_does_not() {
+        let p = pat(WalkParams { turn_deg: 30.0, ..params() });
+        let (_, poses) = p.sample(100.0, 2).unwrap();
+        let max_yaw = poses.iter().map(|q| q[0].abs().max(q[1].abs())).fold(0.0, f64::max);
+        assert!(max_yaw > 0.05, "{max_yaw}");
+        let (_, straight) = pat(params()).sample(100.0, 2).unwrap();
+        assert!(straight.iter().all(|q| q[0] == 0.0 && q[1] == 0.0));
+    }
+
+    #[test]
+    fn pose_is_periodic_and_errors_name_the_style() {
+        let p = pat(params());
+        let (a, b) = (p.pose(0.1).unwrap(), p.pose(0.1 + 0.6).unwrap());
+        for (x, y) in a.iter().zip(&b) {
+            assert!((x - y).abs() < 1e-9);
+        }
+        let e = pat(WalkParams { height_m: 0.2205, step_m: 0.08, ..params() }).sample(100.0, 2).unwrap_err();
+        assert!(e.to_string().contains("style 't'") && e.to_string().contains("out of reach"), "{e}");
+    }
+}
