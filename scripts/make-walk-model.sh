@@ -1,0 +1,20 @@
+#!/usr/bin/env bash
+# Regenerate the shipped walking gait from its demonstrations:
+#   config/gaits/op3-walk.toml --(synergait pattern)--> out/demos/<style>.csv
+#   --(synergait learn, 4 shared sources, per-style delays)--> config/models/op3-walk.toml
+# Deterministic (fixed seed): a re-run reproduces the shipped model; controller/tests/walk_model.rs
+# checks that the pipeline reproduces it within 1e-6 rad.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+bash scripts/setup-mujoco.sh >/dev/null
+cargo build --release -q -p synergait
+bin=target/release/synergait
+[ -n "${CARGO_TARGET_DIR:-}" ] && bin="$CARGO_TARGET_DIR/release/synergait"
+"$bin" pattern -o out/demos
+"$bin" learn \
+  --style straight=out/demos/straight.csv \
+  --style left=out/demos/left.csv \
+  --style right=out/demos/right.csv \
+  --style slow=out/demos/slow.csv \
+  --style fast=out/demos/fast.csv \
+  --sources 4 --rate 125 --seed 1 -o config/models/op3-walk.toml
