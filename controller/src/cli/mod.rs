@@ -9,6 +9,7 @@ pub mod evaluate;
 pub mod inputs;
 pub mod learn;
 pub mod observe;
+pub mod retarget;
 pub mod pattern;
 pub mod sync;
 pub mod sim;
@@ -32,6 +33,8 @@ pub enum Command {
     Learn(learn::LearnArgs),
     /// Write the OP3 walking demonstrations (pattern generator + leg IK), or replay them in MuJoCo.
     Pattern(pattern::PatternArgs),
+    /// Retarget a human BVH walk onto the OP3's joints (anatomical angles by FK) → CSV demonstration.
+    Retarget(retarget::RetargetArgs),
     /// Train a model's ε-SVR (or kernel-ridge) observers and store them in the model file.
     Observe(observe::ObserveArgs),
     /// Talk to a Dynamixel bus: scan, read/write a register, torque on/off, present pose.
@@ -54,6 +57,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Compare(a) => compare::run(a),
         Command::Learn(a) => learn::run(a),
         Command::Observe(a) => observe::run(a),
+        Command::Retarget(a) => retarget::run(a),
         Command::Pattern(a) => pattern::run(a),
         Command::Bus(a) => bus::run(a),
         Command::Emulate(a) => emulate::run(a),

@@ -26,6 +26,7 @@ pub mod error;
 pub mod joints;
 pub mod load;
 pub mod matrix;
+pub mod retarget;
 pub mod rotation;
 pub mod signal;
 
