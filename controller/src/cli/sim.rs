@@ -23,8 +23,8 @@ pub struct SimArgs {
     /// Synergy model (overrides the config's `model`).
     #[arg(long, value_name = "MODEL")]
     pub model: Option<PathBuf>,
-    /// Simulated seconds.
-    #[arg(long, default_value_t = 10.0, value_name = "SECONDS")]
+    /// Simulated seconds (60 s: the straight-walk check of issue #6).
+    #[arg(long, default_value_t = 60.0, value_name = "SECONDS")]
     pub duration: f64,
     /// Robots (on a 1 m grid; default: the config's scene).
     #[arg(long, value_name = "N")]
@@ -47,12 +47,16 @@ pub struct SimArgs {
     /// Show the run in MuJoCo's viewer (cargo feature `viewer`; needs a display).
     #[arg(long)]
     pub view: bool,
+    /// Print the summary as one JSON object (robot 0's walk at the top level, every robot in
+    /// `robots`, loop timing in `loop`) instead of text.
+    #[arg(long)]
+    pub json: bool,
 }
 
 impl Default for SimArgs {
     /// The command line's defaults (`synergait sim` with no arguments).
     fn default() -> Self {
-        Self { config: None, model: None, duration: 10.0, robots: None, seed: 1, realtime: false, stand: false, log: None, watch: false, view: false }
+        Self { config: None, model: None, duration: 60.0, robots: None, seed: 1, realtime: false, stand: false, log: None, watch: false, view: false, json: false }
     }
 }
 
@@ -187,9 +191,89 @@ pub fn write_summary(log: &Path, s: &control::RunSummary) -> anyhow::Result<()> 
 /// Run `synergait sim`.
 pub fn run(a: SimArgs) -> anyhow::Result<()> {
     let s = simulate(&a)?;
+    if a.json {
+        if let Some(p) = &a.log {
+            let sp = summary_path(p);
+            std::fs::write(&sp, s.to_string()).with_context(|| format!("{}: cannot write the summary", sp.display()))?;
+        }
+        println!("{}", summary_json(&s));
+        return Ok(());
+    }
     print!("{s}");
+    print_walk(&s);
     if let Some(p) = &a.log {
         write_summary(p, &s)?;
     }
     Ok(())
+}
+
+/// One robot's walk as JSON: the odometry keys (`distance_m`, `mean_speed_mps`,
+/// `lateral_drift_m`, `heading_change_deg`, …, NaN as `null`), `falls` (0 or 1: a fallen robot
+/// stops), `fall_time_s` (`null` if none), tilt and height.
+pub fn robot_json(r: &control::run_loop::RobotSummary, dt_s: f64) -> serde_json::Value {
+    let mut v = serde_json::to_value(r.odometry).unwrap_or_default();
+    if let Some(m) = v.as_object_mut() {
+        m.insert("falls".into(), u8::from(r.fall_tick.is_some()).into());
+        m.insert("fall_time_s".into(), r.fall_tick.map(|k| k as f64 * dt_s).into());
+        m.insert("max_tilt_rad".into(), r.max_tilt_rad.into());
+        m.insert("final_height_m".into(), r.final_height_m.into());
+        m.insert("clamped".into(), r.clamped.into());
+        m.insert("rate_limited".into(), r.rate_limited.into());
+    }
+    v
+}
+
+/// The run summary as one JSON object: robot 0's walk keys at the top level (see
+/// [`robot_json`]; `duration_s` is the simulated time run), `robots` (every robot, same keys),
+/// `robots_fallen`, `ticks`, `ended_by`, `real_time_factor`, and `loop` (period/jitter/work
+/// statistics in ms, overruns, skipped).
+pub fn summary_json(s: &control::RunSummary) -> serde_json::Value {
+    let robots: Vec<serde_json::Value> = s.robots.iter().map(|r| robot_json(r, s.dt_s)).collect();
+    let mut top = robots.first().cloned().unwrap_or_else(|| serde_json::json!({}));
+    let t = &s.timing;
+    if let Some(m) = top.as_object_mut() {
+        m.insert("duration_s".into(), s.sim_time_s.into());
+        m.insert("ticks".into(), s.ticks.into());
+        m.insert("ended_by".into(), s.ended_by.clone().into());
+        m.insert("robots_fallen".into(), s.robots.iter().filter(|r| r.fall_tick.is_some()).count().into());
+        m.insert("real_time_factor".into(), s.real_time_factor().into());
+        m.insert("wall_time_s".into(), s.wall_time_s.into());
+        m.insert(
+            "loop".into(),
+            serde_json::json!({
+                "paced": s.paced,
+                "period_ms_p50": t.period_p50_s * 1e3,
+                "period_ms_p99": t.period_p99_s * 1e3,
+                "period_ms_max": t.period_max_s * 1e3,
+                "jitter_ms_p99": t.jitter_p99_s * 1e3,
+                "jitter_ms_max": t.jitter_max_s * 1e3,
+                "work_ms_p50": t.work_p50_s * 1e3,
+                "work_ms_max": t.work_max_s * 1e3,
+                "overruns": t.overruns,
+                "skipped": t.skipped,
+                "fault_tick": s.fault_tick,
+            }),
+        );
+        m.insert("robots".into(), robots.into());
+    }
+    top
+}
+
+/// The human-readable walk lines at the end of `synergait sim`: per robot distance, mean speed,
+/// drift, heading change, falls.
+fn print_walk(s: &control::RunSummary) {
+    for (i, r) in s.robots.iter().enumerate() {
+        let o = &r.odometry;
+        let fall = r.fall_tick.map_or_else(|| "no fall".to_string(), |k| format!("FELL at {:.2} s", k as f64 * s.dt_s));
+        println!(
+            "walk robot {i}: {:.2} m forward in {:.1} s, mean speed {:.3} m/s (from {:.1} s), lateral drift {:+.3} m ({:.1} %), heading change {:+.1} deg, {fall}",
+            o.distance_m,
+            s.sim_time_s,
+            o.mean_speed_mps,
+            o.duration_s - o.speed_window_s,
+            o.lateral_drift_m,
+            100.0 * o.drift_ratio,
+            o.heading_change_deg
+        );
+    }
 }

@@ -10,12 +10,14 @@
 //! - [`telemetry`]: per-tick CSV through a buffered writer.
 //! - [`rt`]: optional SCHED_FIFO priority, memory locking and CPU pinning for hardware runs.
 //! - [`run_loop`]: the [`run_loop::Plant`] trait (MuJoCo world or servo bus) and [`run_loop::run`].
+//! - [`odometry`]: ground-truth distance, speed, drift, heading change, turning radius.
 //! - [`watch`]: live reload of the gait parameters (`--watch`), blended in without target jumps.
 //!
 //! Units: radians, seconds, Hz.
 
 pub mod clock;
 pub mod config;
+pub mod odometry;
 pub mod rt;
 pub mod run_loop;
 pub mod safety;

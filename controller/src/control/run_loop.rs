@@ -11,6 +11,7 @@ use firmware_bridge::{BusError, JointCommand, ServoBus};
 use synergait_sim::World;
 
 use super::clock::{LoopClock, TimingStats};
+use super::odometry::{Odometry, OdometrySummary};
 use super::config::{ControlConfig, ControlConfigError, SafePolicy};
 use super::safety::{Mode, SafeReason, SafetyFilter, SafetyLimits};
 use super::sense::Sense;
@@ -155,6 +156,9 @@ pub struct RobotSummary {
     pub clamped: u64,
     /// Targets speed-limited.
     pub rate_limited: u64,
+    /// Ground-truth odometry up to the end or the fall (see [`super::odometry`]; all NaN
+    /// without ground truth, e.g. on hardware).
+    pub odometry: OdometrySummary,
 }
 
 /// What a run did.
@@ -229,6 +233,21 @@ impl std::fmt::Display for RunSummary {
                 r.final_height_m,
                 r.clamped,
                 r.rate_limited
+            )?;
+        }
+        for (i, r) in self.robots.iter().enumerate() {
+            let o = &r.odometry;
+            writeln!(
+                f,
+                "robot {i} distance_m {:.3} mean_speed_mps {:.3} lateral_drift_m {:.3} max_lateral_m {:.3} heading_change_deg {:.1} path_length_m {:.3} turning_radius_m {:.2} falls {}",
+                o.distance_m,
+                o.mean_speed_mps,
+                o.lateral_drift_m,
+                o.max_lateral_m,
+                o.heading_change_deg,
+                o.path_length_m,
+                o.turning_radius_m,
+                u8::from(r.fall_tick.is_some())
             )?;
         }
         Ok(())
@@ -394,6 +413,8 @@ pub fn run_watched(
         t.header(units, opts.styles, plant.joint_names(0)).map_err(ControlError::Telemetry)?;
     }
     let mut robots = vec![RobotSummary { max_tilt_rad: f64::NAN, final_tilt_rad: f64::NAN, final_height_m: f64::NAN, ..Default::default() }; n];
+    // Mean speed from the end of the start-up ramp + gait fade on.
+    let mut odometry = vec![Odometry::new(cfg.startup.ramp_s + cfg.startup.gait_fade_s); n];
     let paced = opts.paced || plant.real_time();
     let mut clock = LoopClock::new(std::time::Duration::from_secs_f64(dt), paced, std::time::Duration::from_micros(300));
     let (mut fault_tick, mut safe_state_tick) = (None, None);
@@ -449,6 +470,9 @@ pub fn run_watched(
             if let Err(e) = plant.sense(r, &mut senses[r]) {
                 fault = Some(e);
                 break;
+            }
+            if let Some(b) = &senses[r].base {
+                odometry[r].update(t, b);
             }
             if filters[r].mode() == Mode::Idle {
                 for (c, s) in cmds[r].iter_mut().zip(&senses[r].joints) {
@@ -546,6 +570,7 @@ pub fn run_watched(
         robots[r].rate_limited = limited;
         robots[r].final_tilt_rad = senses[r].tilt().unwrap_or(f64::NAN);
         robots[r].final_height_m = senses[r].base.map_or(f64::NAN, |b| b.height());
+        robots[r].odometry = odometry[r].summary();
     }
     if let Some(t) = telemetry {
         t.flush().map_err(ControlError::Telemetry)?;
