@@ -5,6 +5,7 @@
 use std::path::{Path, PathBuf};
 
 use anyhow::Context;
+use synergait_sim::perturb::{Push, PushDirection, Pushes};
 use synergait_sim::{SceneConfig, World};
 
 use crate::config::cpg::CpgConfig;
@@ -51,6 +52,33 @@ pub struct SimArgs {
     /// `robots`, loop timing in `loop`) instead of text.
     #[arg(long)]
     pub json: bool,
+    /// Draw speed, torso tilt and the gait diagram (foot contacts over time) of robot 0 as SVG.
+    #[arg(long, value_name = "SVG")]
+    pub plot: Option<PathBuf>,
+    /// Push every robot's torso sideways at this simulated time, s (see --push-ns, --push-dir).
+    #[arg(long, value_name = "SECONDS")]
+    pub push_at: Option<f64>,
+    /// Push impulse, N·s, delivered as a constant force over --push-window.
+    #[arg(long, default_value_t = 0.5, value_name = "NS")]
+    pub push_ns: f64,
+    /// Push direction: left or right of the robot's heading when the push starts, or a
+    /// world-frame direction x,y (e.g. 0,1 = +Y).
+    #[arg(long, default_value = "left", value_name = "DIR", value_parser = parse_push_dir, allow_hyphen_values = true)]
+    pub push_dir: PushDirection,
+    /// Push window, s (the impulse over this time as a constant force).
+    #[arg(long, default_value_t = synergait_sim::perturb::DEFAULT_PUSH_WINDOW_S, value_name = "SECONDS")]
+    pub push_window: f64,
+    /// Floor sliding friction coefficient (default: the scene's, 1.0); applies to every floor
+    /// contact, also below the feet's own 1.0.
+    #[arg(long, value_name = "MU")]
+    pub friction: Option<f64>,
+    /// Random initial joint offsets, uniform in ±RAD per joint, drawn from --seed.
+    #[arg(long, default_value_t = 0.0, value_name = "RAD")]
+    pub joint_noise: f64,
+}
+
+fn parse_push_dir(s: &str) -> Result<PushDirection, String> {
+    s.parse::<PushDirection>().map_err(|e| e.to_string())
 }
 
 impl Default for SimArgs {

@@ -302,6 +302,8 @@ fn start_blend(b: &mut Blend, p: &LiveParams, plans: &[JointPlan], generator: &G
         *w = generator.omega0(r);
     }
     b.w_to = p.omega0;
+    b.c_from = generator.network().edge_strength(0).unwrap_or(p.coupling_strength);
+    b.c_to = p.coupling_strength;
     b.t0 = t;
     b.len_s = p.blend_s;
     b.active = true;
@@ -327,6 +329,9 @@ fn step_blend(b: &mut Blend, plans: &mut [JointPlan], generator: &mut Generator,
         if a >= 1.0 && b.w_to.is_none() {
             generator.set_omega0(r, None);
         }
+    }
+    if generator.network().edge_count() > 0 {
+        generator.network_mut().set_coupling_strength(b.c_from + a * (b.c_to - b.c_from));
     }
     if a >= 1.0 {
         b.active = false;
@@ -359,12 +364,15 @@ pub fn run(
     run_watched(plant, cfg, generator, opts, telemetry, &mut NoWatch)
 }
 
-/// A reload being blended in: per bus joint (scale, offset) and per robot ω₀, from → to.
+/// A reload being blended in: per bus joint (scale, offset), per robot ω₀ and the coupling
+/// strength between robots (1/s), from → to.
 struct Blend {
     from: Vec<(f64, f64)>,
     to: Vec<(f64, f64)>,
     w_from: Vec<f64>,
     w_to: Option<f64>,
+    c_from: f64,
+    c_to: f64,
     t0: f64,
     len_s: f64,
     active: bool,
@@ -372,8 +380,9 @@ struct Blend {
 
 /// [`run`] with live reloads from `source` (see [`super::watch`]): every
 /// [`CHECK_PERIOD_S`] of loop time the source is asked for an update; one is applied at the
-/// tick boundary, `oscillator.alpha` at once, joint scale/offset and ω₀ blended (smoothstep)
-/// over the update's blend time, so the targets do not jump. An update is resolved against robot
+/// tick boundary, `oscillator.alpha` and the safety limits at once (a tightened joint limit
+/// moves in at the velocity limit), joint scale/offset, ω₀ and the coupling strength between
+/// robots blended (smoothstep) over the update's blend time, so the targets do not jump. An update is resolved against robot
 /// 0's bus joints and applied by joint index to every robot (the simulated robots are copies).
 pub fn run_watched(
     plant: &mut dyn Plant,
@@ -427,6 +436,8 @@ pub fn run_watched(
         to: vec![(1.0, 0.0); joints0],
         w_from: vec![0.0; n],
         w_to: None,
+        c_from: 0.0,
+        c_to: 0.0,
         t0: 0.0,
         len_s: 1.0,
         active: false,
@@ -445,6 +456,11 @@ pub fn run_watched(
                 start_blend(&mut blend, &p, &plans, generator, t);
                 for r in 0..n {
                     generator.network_mut().set_alpha(r, p.alpha);
+                }
+                // Safety limits take effect at this tick boundary (validated by the source; a
+                // robot with another joint count than robot 0 keeps its limits).
+                for f in filters.iter_mut() {
+                    let _ = f.set_limits(&p.min, &p.max, p.max_velocity, p.max_tilt);
                 }
                 source.applied(k, p);
             }

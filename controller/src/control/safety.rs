@@ -1,6 +1,10 @@
 //! The safety filter between the generator and the servos, one per robot: start-up ramp from the
 //! measured pose, non-finite guard, per-joint velocity limit, joint limits, and fall detection
 //! from the torso tilt. Allocation-free per tick. Units: radians, seconds.
+//!
+//! The limits can change while running ([`SafetyFilter::set_limits`], `--watch`): a loosened
+//! joint limit applies at once; a tightened one that leaves the present target outside moves in
+//! from the present target at the (new) velocity limit, so the target never jumps.
 
 use firmware_bridge::JointCommand;
 
@@ -42,6 +46,37 @@ impl Mode {
     }
 }
 
+/// A rejected [`SafetyFilter::set_limits`] call (the filter keeps its limits).
+#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
+pub enum LimitsError {
+    /// `min`/`max` do not have one entry per joint.
+    #[error("joint limits: expected {expected} joints, got {min} minima and {max} maxima")]
+    Length {
+        /// Joints of the filter.
+        expected: usize,
+        /// Entries in `min`.
+        min: usize,
+        /// Entries in `max`.
+        max: usize,
+    },
+    /// Joint `joint` (bus index) has a non-finite limit or min > max, rad.
+    #[error("joint limits of joint {joint}: expected finite [min, max] with min <= max, got [{min}, {max}]")]
+    Range {
+        /// Bus index.
+        joint: usize,
+        /// Lower limit, rad.
+        min: f64,
+        /// Upper limit, rad.
+        max: f64,
+    },
+    /// The velocity limit is not a positive finite number, rad/s.
+    #[error("max_velocity: expected a positive finite number of rad/s, got {0}")]
+    Velocity(f64),
+    /// The tilt limit is not a positive finite number, rad.
+    #[error("max_tilt: expected a positive finite number of rad, got {0}")]
+    Tilt(f64),
+}
+
 /// Limits and timings of a [`SafetyFilter`].
 #[derive(Debug, Clone, PartialEq)]
 pub struct SafetyLimits {
@@ -63,6 +98,9 @@ pub struct SafetyLimits {
 #[derive(Debug, Clone)]
 pub struct SafetyFilter {
     lim: SafetyLimits,
+    /// Joint limits in force, rad: equal to `lim` except while a tightened limit moves in.
+    eff_min: Vec<f64>,
+    eff_max: Vec<f64>,
     start: Vec<f64>,
     prev: Vec<f64>,
     mode: Mode,
@@ -81,7 +119,7 @@ impl SafetyFilter {
     /// A filter for `lim.min.len()` joints, in [`Mode::Idle`].
     pub fn new(lim: SafetyLimits) -> Self {
         let n = lim.min.len();
-        Self { lim, start: vec![0.0; n], prev: vec![0.0; n], mode: Mode::Idle, over_tilt: 0, clamped: 0, rate_limited: 0, non_finite: 0 }
+        Self { eff_min: lim.min.clone(), eff_max: lim.max.clone(), lim, start: vec![0.0; n], prev: vec![0.0; n], mode: Mode::Idle, over_tilt: 0, clamped: 0, rate_limited: 0, non_finite: 0 }
     }
 
     /// Arm the start-up ramp from the measured pose `measured` (rad; non-finite entries and
@@ -92,6 +130,8 @@ impl SafetyFilter {
             *s = q.clamp(self.lim.min[i], self.lim.max[i]);
             *p = *s;
         }
+        self.eff_min.copy_from_slice(&self.lim.min);
+        self.eff_max.copy_from_slice(&self.lim.max);
         self.mode = if self.lim.ramp_s > 0.0 { Mode::Ramping } else { Mode::Running };
         self.over_tilt = 0;
     }
@@ -138,8 +178,13 @@ impl SafetyFilter {
                     q = p - step;
                     self.rate_limited += 1;
                 }
-                if q < self.lim.min[i] || q > self.lim.max[i] {
-                    q = q.clamp(self.lim.min[i], self.lim.max[i]);
+                // A tightened limit moves in by at most `step` per tick (a loosened one is
+                // already in force); equal to `lim` in steady state.
+                let (lo, hi) = ((self.eff_min[i] + step).min(self.lim.min[i]), (self.eff_max[i] - step).max(self.lim.max[i]));
+                self.eff_min[i] = lo;
+                self.eff_max[i] = hi;
+                if q < lo || q > hi {
+                    q = q.clamp(lo, hi);
                     self.clamped += 1;
                 }
                 self.prev[i] = q;
@@ -165,6 +210,50 @@ impl SafetyFilter {
     /// Counters: (targets clamped to a joint limit, targets speed-limited, non-finite commands).
     pub fn counters(&self) -> (u64, u64, u64) {
         (self.clamped, self.rate_limited, self.non_finite)
+    }
+
+    /// The limits (the configured ones; see [`SafetyFilter::limits_in_force`]).
+    pub fn limits(&self) -> &SafetyLimits {
+        &self.lim
+    }
+
+    /// The joint limits in force now, `(min, max)`, rad: the configured ones, except for a
+    /// tightened limit still moving in from the target it found.
+    pub fn limits_in_force(&self) -> (&[f64], &[f64]) {
+        (&self.eff_min, &self.eff_max)
+    }
+
+    /// Change the joint limits (`min`, `max`: rad, bus order), the target velocity limit
+    /// (rad/s) and the fall tilt (rad), effective from the next [`SafetyFilter::filter`] call
+    /// (a tick boundary). Allocation-free. A loosened limit applies at once. A tightened limit
+    /// that leaves the present target outside starts at the present target and moves in at
+    /// `max_velocity`, so the target is brought inside without a jump. Invalid values are
+    /// rejected and the filter keeps its limits.
+    pub fn set_limits(&mut self, min: &[f64], max: &[f64], max_velocity: f64, max_tilt: f64) -> Result<(), LimitsError> {
+        let n = self.lim.min.len();
+        if min.len() != n || max.len() != n {
+            return Err(LimitsError::Length { expected: n, min: min.len(), max: max.len() });
+        }
+        if let Some(j) = (0..n).find(|&j| !(min[j].is_finite() && max[j].is_finite() && min[j] <= max[j])) {
+            return Err(LimitsError::Range { joint: j, min: min[j], max: max[j] });
+        }
+        if !(max_velocity.is_finite() && max_velocity > 0.0) {
+            return Err(LimitsError::Velocity(max_velocity));
+        }
+        if !(max_tilt.is_finite() && max_tilt > 0.0) {
+            return Err(LimitsError::Tilt(max_tilt));
+        }
+        let active = matches!(self.mode, Mode::Ramping | Mode::Running);
+        for j in 0..n {
+            self.lim.min[j] = min[j];
+            self.lim.max[j] = max[j];
+            let p = self.prev[j];
+            self.eff_min[j] = if active { min[j].min(p) } else { min[j] };
+            self.eff_max[j] = if active { max[j].max(p) } else { max[j] };
+        }
+        self.lim.max_velocity = max_velocity;
+        self.lim.max_tilt = max_tilt;
+        Ok(())
     }
 
     /// The last filtered targets, rad.
@@ -213,6 +302,51 @@ mod tests {
         assert_eq!([out[0].position, out[1].position], [1.0, -1.0]);
         let (clamped, limited, nf) = f.counters();
         assert!(clamped > 0 && limited > 0 && nf == 1);
+    }
+
+    #[test]
+    fn tightened_limit_moves_in_at_the_velocity_limit() {
+        let mut f = filter();
+        f.lim.ramp_s = 0.0;
+        f.begin(&[0.9, 0.0]);
+        let mut out = [JointCommand::default(); 2];
+        f.filter(0.0, 0.01, &[0.9, 0.0], &mut out);
+        assert_eq!(out[0].position, 0.9);
+        // Upper limit of joint 0 tightened to 0.5 while the target is 0.9; speed limit 5 rad/s.
+        f.set_limits(&[-1.0, -1.0], &[0.5, 1.0], 5.0, 0.5).unwrap();
+        let mut prev = 0.9;
+        let mut k = 1;
+        while k < 100 {
+            f.filter(k as f64 * 0.01, 0.01, &[0.9, 0.0], &mut out);
+            let q = out[0].position;
+            assert!(prev - q <= 0.05 + 1e-12 && q <= prev, "tick {k}: {prev} -> {q}");
+            prev = q;
+            k += 1;
+            if (q - 0.5).abs() < 1e-12 {
+                break;
+            }
+        }
+        assert_eq!(k, 9, "0.4 rad at 0.05 rad/tick: 8 ticks");
+        f.filter(0.1, 0.01, &[0.9, 0.0], &mut out);
+        assert_eq!(f.limits_in_force().1, &[0.5, 1.0]);
+        assert_eq!(out[0].position, 0.5);
+        // Loosened: in force at once (the target may then move at the speed limit).
+        f.set_limits(&[-1.0, -1.0], &[1.0, 1.0], 5.0, 0.5).unwrap();
+        assert_eq!(f.limits_in_force().1, &[1.0, 1.0]);
+        f.filter(1.0, 0.01, &[0.9, 0.0], &mut out);
+        assert!((out[0].position - 0.55).abs() < 1e-12);
+    }
+
+    #[test]
+    fn invalid_limits_are_rejected_and_kept() {
+        let mut f = filter();
+        assert!(matches!(f.set_limits(&[0.0], &[1.0], 1.0, 1.0), Err(LimitsError::Length { expected: 2, .. })));
+        assert!(matches!(f.set_limits(&[0.0, 2.0], &[1.0, 1.0], 1.0, 1.0), Err(LimitsError::Range { joint: 1, .. })));
+        assert!(matches!(f.set_limits(&[0.0, 0.0], &[1.0, f64::NAN], 1.0, 1.0), Err(LimitsError::Range { joint: 1, .. })));
+        assert!(matches!(f.set_limits(&[0.0, 0.0], &[1.0, 1.0], 0.0, 1.0), Err(LimitsError::Velocity(_))));
+        assert!(matches!(f.set_limits(&[0.0, 0.0], &[1.0, 1.0], 1.0, f64::INFINITY), Err(LimitsError::Tilt(_))));
+        assert_eq!(f.limits().max_velocity, 10.0);
+        assert_eq!(f.limits().min, vec![-1.0, -1.0]);
     }
 
     #[test]

@@ -4,12 +4,19 @@
 //!
 //! Live keys (everything else needs a restart; an edit to another key is rejected by name):
 //! - control config: `joints[i].scale`, `joints[i].offset` (gait amplitude and offset; the
-//!   `robot`/`channel` of a mapping must stay) and `startup.gait_fade_s` (the blend time);
-//! - CPG config: `oscillator.alpha` (applied at once: it changes accelerations, not states) and
-//!   `oscillator.omega0_rad_s.<running style>` (the frequency; blended).
+//!   `robot`/`channel` of a mapping must stay), `startup.gait_fade_s` (the blend time), the
+//!   safety limits `safety.max_velocity_rad_s`, `safety.max_tilt_rad` and the values of
+//!   `limits.<joint>` (the set of joints must stay);
+//! - CPG config: `oscillator.alpha` (applied at once: it changes accelerations, not states),
+//!   `oscillator.omega0_rad_s.<running style>` (the frequency; blended) and
+//!   `coupling.strength` (the strength of every edge between robots; blended; the topology,
+//!   unit and start time must stay).
 //!
-//! Scale, offset and ω₀ are blended from their present values to the new ones with a smoothstep
-//! over `startup.gait_fade_s` of the new config (at least [`MIN_BLEND_S`]).
+//! Scale, offset, ω₀ and the coupling strength are blended from their present values to the new
+//! ones with a smoothstep over `startup.gait_fade_s` of the new config (at least
+//! [`MIN_BLEND_S`]). The safety limits apply at the tick boundary where the update is taken
+//! ([`super::safety::SafetyFilter::set_limits`]): a tightened joint limit that leaves the
+//! present target outside moves in at the velocity limit, so the target does not jump.
 //!
 //! A [`ConfigSource`] is what the loop asks, at most every [`CHECK_PERIOD_S`] of loop time,
 //! whether a validated update is ready. Two sources are provided:
@@ -67,6 +74,16 @@ pub struct LiveParams {
     pub omega0: Option<f64>,
     /// Internal coupling α, 1/s.
     pub alpha: f64,
+    /// Strength of every coupling edge between robots, 1/s (`coupling.strength`).
+    pub coupling_strength: f64,
+    /// Lower joint limits per bus joint (robot 0's bus order), rad.
+    pub min: Vec<f64>,
+    /// Upper joint limits per bus joint (robot 0's bus order), rad.
+    pub max: Vec<f64>,
+    /// Target speed limit, rad/s (`safety.max_velocity_rad_s`).
+    pub max_velocity: f64,
+    /// Fall detection tilt, rad (`safety.max_tilt_rad`).
+    pub max_tilt: f64,
     /// Blend time, s (`startup.gait_fade_s`, at least [`MIN_BLEND_S`]).
     pub blend_s: f64,
     /// Which file(s) changed, for the report line.
@@ -117,10 +134,21 @@ impl WatchBase {
             let ch = self.channels.iter().position(|n| *n == m.channel).ok_or_else(|| key("channel", format!("'{}' is not a channel of the model", m.channel)))?;
             map[j] = Some((ch, m.scale, m.offset));
         }
+        let (mut min, mut max) = (Vec::with_capacity(self.joints.len()), Vec::with_capacity(self.joints.len()));
+        for n in &self.joints {
+            let &[lo, hi] = c.limits.get(n).ok_or_else(|| ControlConfigError::Key { path: c.path.clone(), key: format!("limits.{n}"), reason: format!("bus joint '{n}' has no limits") })?;
+            min.push(lo);
+            max.push(hi);
+        }
         Ok(LiveParams {
             map,
             omega0: cpg.oscillator.omega0_rad_s.get(&self.style).copied(),
             alpha: cpg.oscillator.alpha,
+            coupling_strength: cpg.coupling.strength,
+            min,
+            max,
+            max_velocity: c.safety.max_velocity_rad_s,
+            max_tilt: c.safety.max_tilt_rad,
             blend_s: c.startup.gait_fade_s.max(MIN_BLEND_S),
             changed,
         })
@@ -141,7 +169,12 @@ impl WatchBase {
 
     fn not_live_control(&self, c: &ControlConfig) -> Result<(), WatchError> {
         let o = &self.control;
-        let err = |key: &str| WatchError::NotLive { path: c.path.clone(), key: key.into(), reason: "live: joints[i].scale, joints[i].offset, startup.gait_fade_s".into() };
+        let err = |key: &str| WatchError::NotLive {
+            path: c.path.clone(),
+            key: key.into(),
+            reason: "live: joints[i].scale, joints[i].offset, startup.gait_fade_s, safety.max_velocity_rad_s, safety.max_tilt_rad, limits.<joint>".into(),
+        };
+        let (s, os) = (&c.safety, &o.safety);
         let same = [
             ("model", c.model == o.model),
             ("cpg", c.cpg == o.cpg),
@@ -150,9 +183,11 @@ impl WatchBase {
             ("robot", c.robot == o.robot),
             ("rates", c.rates == o.rates),
             ("startup.ramp_s", c.startup.ramp_s == o.startup.ramp_s),
-            ("safety", c.safety == o.safety),
+            ("safety.fall_ticks", s.fall_ticks == os.fall_ticks),
+            ("safety.on_fall", s.on_fall == os.on_fall),
+            ("safety.shutdown", s.shutdown == os.shutdown),
             ("stand", c.stand == o.stand),
-            ("limits", c.limits == o.limits),
+            ("limits (the set of joints)", c.limits.keys().eq(o.limits.keys())),
             ("joints", c.joints.len() == o.joints.len()),
         ];
         if let Some((k, _)) = same.iter().find(|(_, s)| !s) {
@@ -171,7 +206,7 @@ impl WatchBase {
 
     fn not_live_cpg(&self, c: &CpgConfig, path: &Path) -> Result<(), WatchError> {
         let o = &self.cpg;
-        let err = |key: &str| WatchError::NotLive { path: path.into(), key: key.into(), reason: format!("live: oscillator.alpha, oscillator.omega0_rad_s.{}", self.style) };
+        let err = |key: &str| WatchError::NotLive { path: path.into(), key: key.into(), reason: format!("live: oscillator.alpha, oscillator.omega0_rad_s.{}, coupling.strength", self.style) };
         let (a, b) = (&c.oscillator, &o.oscillator);
         let others = |m: &std::collections::BTreeMap<String, f64>| m.iter().filter(|(k, _)| **k != self.style).map(|(k, v)| (k.clone(), *v)).collect::<Vec<_>>();
         let same = [
@@ -181,7 +216,9 @@ impl WatchBase {
             ("oscillator.omega0_rad_s (other styles)", others(&a.omega0_rad_s) == others(&b.omega0_rad_s)),
             ("observer", c.observer == o.observer),
             ("morph", c.morph == o.morph),
-            ("coupling", c.coupling == o.coupling),
+            ("coupling.topology", c.coupling.topology == o.coupling.topology),
+            ("coupling.unit", c.coupling.unit == o.coupling.unit),
+            ("coupling.start_s", c.coupling.start_s == o.coupling.start_s),
             ("distance", c.distance == o.distance),
         ];
         match same.iter().find(|(_, s)| !s) {

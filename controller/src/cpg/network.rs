@@ -152,6 +152,30 @@ impl Network {
             }
         }
     }
+    /// Internal coupling α of a robot, 1/s (`NaN` for a robot out of range).
+    pub fn alpha(&self, robot: usize) -> f64 {
+        self.alpha.get(robot).copied().unwrap_or(f64::NAN)
+    }
+    /// Number of edges between robots.
+    pub fn edge_count(&self) -> usize {
+        self.edges.len()
+    }
+    /// Strength of edge `i` between robots (graph order, out-of-range edges dropped), 1/s.
+    pub fn edge_strength(&self, i: usize) -> Option<f64> {
+        self.edges.get(i).map(|e| e.2)
+    }
+    /// Set the strength of every edge between robots, 1/s (live `coupling.strength`; the
+    /// graph's shape stays). Allocation-free. A non-finite or negative value is ignored and
+    /// returns false.
+    pub fn set_coupling_strength(&mut self, strength: f64) -> bool {
+        if !(strength.is_finite() && strength >= 0.0) {
+            return false;
+        }
+        for e in &mut self.edges {
+            e.2 = strength;
+        }
+        true
+    }
     /// Switch the coupling between robots on or off (inside robots it stays on).
     pub fn set_external(&mut self, on: bool) {
         self.external_gain = if on { 1.0 } else { 0.0 };
@@ -294,6 +318,30 @@ mod tests {
         }
         assert_eq!(a.state(0, 0), solo.state(0, 0));
         assert!((a.state(1, 0).y - a.state(0, 0).y).abs() < 1e-2, "follower locked: {:?} vs {:?}", a.state(1, 0), a.state(0, 0));
+    }
+
+    #[test]
+    fn coupling_strength_can_be_set_and_zero_decouples() {
+        let c = LimitCycle::measure(p(), 100).unwrap();
+        let g = CouplingGraph::from_topology(Topology::Leader, 3, 0, 2.0);
+        let mut a = Network::new(3, 3, p(), 1.0, &g, 0.004, c.states[0]);
+        assert_eq!(a.edge_count(), 2);
+        assert!(!a.set_coupling_strength(f64::NAN) && !a.set_coupling_strength(-1.0));
+        assert_eq!(a.edge_strength(1), Some(2.0));
+        assert!(a.set_coupling_strength(0.0));
+        assert_eq!(a.edge_strength(0), Some(0.0));
+        for u in 0..3 {
+            a.set_state(1, u, c.states[40]);
+        }
+        for _ in 0..2000 {
+            a.step(0.008);
+        }
+        assert!((a.state(1, 0).y - a.state(0, 0).y).abs() > 0.3, "strength 0: no lock");
+        assert!(a.set_coupling_strength(4.0));
+        for _ in 0..4000 {
+            a.step(0.008);
+        }
+        assert!((a.state(1, 0).y - a.state(0, 0).y).abs() < 1e-2, "strength 4: locked");
     }
 
     #[test]
