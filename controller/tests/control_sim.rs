@@ -64,7 +64,7 @@ fn same_seed_gives_identical_telemetry() {
     assert_ne!(a, c, "a different seed changes the initial phase");
     // The rows carry the oscillators, targets, measured joints, IMU, contacts and base pose.
     let header: Vec<&str> = a.lines().next().unwrap().split(',').collect();
-    for col in ["t", "mode", "osc0_y", "beta_stepping", "target_r_knee", "q_r_knee", "imu_qw", "contact_l", "base_z"] {
+    for col in ["t", "mode", "osc0_y", "beta_straight", "target_r_knee", "q_r_knee", "imu_qw", "contact_l", "base_z"] {
         assert!(header.contains(&col), "{col} missing from {header:?}");
     }
     let last: Vec<&str> = a.lines().last().unwrap().split(',').collect();
@@ -87,9 +87,10 @@ fn start_up_ramp_goes_from_the_measured_pose_to_the_stand_pose() {
     assert_eq!(a.lines().nth(1).unwrap().split(',').nth(3), Some("ramp"));
     // Ramp (2 s) ends at the stand pose, before the gait fades in.
     assert!((rows[250][tk] - (-0.6)).abs() < 1e-6, "{}", rows[250][tk]);
-    // Targets never move faster than the velocity limit (2 rad/s × 8 ms).
+    // Targets never move faster than the configured velocity limit (per 8 ms tick).
+    let vmax = ControlConfig::load(root().join("config/control/default.toml")).unwrap().safety.max_velocity_rad_s;
     for w in rows.windows(2) {
-        assert!((w[1][tk] - w[0][tk]).abs() <= 2.0 * 0.008 + 1e-9);
+        assert!((w[1][tk] - w[0][tk]).abs() <= vmax * 0.008 + 1e-9);
     }
 }
 
@@ -121,7 +122,7 @@ fn config_errors_name_the_file_and_key() {
     assert!(e.contains("limits.r_knee"), "{e}");
     let f = config_with("channel = \"r_knee\"", "channel = \"r_kne\"");
     let e = simulate(&SimArgs { config: Some(f.path().to_path_buf()), ..args(0.1) }).unwrap_err().to_string();
-    assert!(e.contains("joints[4].channel") && e.contains("r_kne"), "{e}");
+    assert!(e.contains("joints[6].channel") && e.contains("r_kne"), "{e}");
     let f = config_with("on_fall = \"hold\"", "on_fall = \"explode\"");
     assert!(ControlConfig::load(f.path()).is_err());
 }

@@ -375,6 +375,127 @@ impl World {
     pub fn state_len(&self) -> usize {
         self.data.model().state_size(FULL_PHYSICS)
     }
+
+    /// Sets the external force on robot `index`'s root (torso) body, N, world frame, acting at
+    /// the body's centre of mass (MuJoCo `xfrc_applied`; no torque). It stays until set again
+    /// (`[0.0; 3]` removes it). See [`crate::perturb`]. No allocation.
+    pub fn set_base_force(&mut self, index: usize, force: [f64; 3]) -> Result<()> {
+        self.check(index)?;
+        let b = self.robots[index].map.root_body;
+        let x = &mut self.data.xfrc_applied_mut()[b];
+        x[..3].copy_from_slice(&force);
+        x[3..].fill(0.0);
+        Ok(())
+    }
+
+    /// The external force on robot `index`'s root body set by [`World::set_base_force`], N,
+    /// world frame.
+    pub fn base_force(&self, index: usize) -> Result<[f64; 3]> {
+        self.check(index)?;
+        let x = &self.data.xfrc_applied()[self.robots[index].map.root_body];
+        Ok([x[0], x[1], x[2]])
+    }
+
+    /// Mass of robot `index` (its root body's subtree), kg.
+    pub fn robot_mass(&self, index: usize) -> Result<f64> {
+        self.check(index)?;
+        Ok(self.data.model().body_subtreemass()[self.robots[index].map.root_body])
+    }
+
+    fn floor_geom(&self) -> Option<usize> {
+        self.data.model().name_to_id(MjtObjBase::mjOBJ_GEOM, "floor")
+    }
+
+    /// Sliding friction coefficient of the floor geom (`floor`), or `None` without one.
+    pub fn floor_friction(&self) -> Option<f64> {
+        self.floor_geom().map(|g| self.data.model().geom_friction()[g][0])
+    }
+
+    /// Overrides the floor's sliding friction coefficient (> 0). MuJoCo mixes two geoms'
+    /// friction by taking the larger, so the floor also gets a contact priority above every
+    /// robot geom: its friction then applies to every floor contact (lower than the feet's too).
+    /// So that only the friction changes, the floor takes over the contact solver parameters
+    /// (solref, solimp) of robot 0's left foot, which the feet's contacts used before.
+    pub fn set_floor_friction(&mut self, mu: f64) -> Result<()> {
+        if !(mu.is_finite() && mu > 0.0) {
+            return Err(SimError::Scene(format!("floor friction: expected a finite coefficient > 0, found {mu}")));
+        }
+        let g = self.floor_geom().ok_or_else(|| SimError::Scene("floor friction: the scene has no geom named 'floor'".into()))?;
+        let m = self.data.model();
+        let top = m.geom_priority().iter().copied().max().unwrap_or(0);
+        let foot_bodies = &self.robots[0].map.left_foot;
+        let foot = self.robots[0].collision_geoms.iter().copied().find(|&k| foot_bodies.contains(&(m.geom_bodyid()[k] as usize)));
+        let (solref, solimp) = match foot {
+            Some(k) => (Some(m.geom_solref()[k]), Some(m.geom_solimp()[k])),
+            None => (None, None),
+        };
+        let nref = mujoco_rs::mujoco_c::mjNREF as usize;
+        let nimp = mujoco_rs::mujoco_c::mjNIMP as usize;
+        // SAFETY: parameter values only; no size or index changes.
+        unsafe {
+            let mm = self.data.model_mut().ffi_mut();
+            *mm.geom_friction.add(3 * g) = mu;
+            *mm.geom_priority.add(g) = top.max(0) + 1;
+            if let (Some(r), Some(i)) = (solref, solimp) {
+                for (k, v) in r.iter().enumerate().take(nref) {
+                    *mm.geom_solref.add(nref * g + k) = *v;
+                }
+                for (k, v) in i.iter().enumerate().take(nimp) {
+                    *mm.geom_solimp.add(nimp * g + k) = *v;
+                }
+            }
+        }
+        self.data.forward();
+        Ok(())
+    }
+
+    /// Moves robot `index`'s initial pose to its standing pose plus `offsets` (rad, bus frame,
+    /// bus order), at rest, the servos holding it, lowest point back on the floor. Call right
+    /// after [`World::new`] or [`World::reset`]; the control loop then ramps from this pose.
+    pub fn offset_initial_pose(&mut self, index: usize, offsets: &[f64]) -> Result<()> {
+        self.check(index)?;
+        let n = self.robots[index].map.joints.len();
+        if offsets.len() != n {
+            return Err(SimError::Scene(format!("joint offsets: robot {index} has {n} joints, {} offsets given", offsets.len())));
+        }
+        if let Some(k) = offsets.iter().position(|o| !o.is_finite()) {
+            return Err(SimError::Scene(format!("joint offsets: offset {k} is not finite ({})", offsets[k])));
+        }
+        let robot = &self.robots[index];
+        let pose: Vec<f64> = robot
+            .map
+            .joints
+            .iter()
+            .zip(&robot.map.stand)
+            .zip(offsets)
+            .map(|((j, &q), &o)| j.to_mjcf(q + o).max(j.range[0]).min(j.range[1]))
+            .collect();
+        let (p, d) = (robot.map.free_qpos, robot.map.free_dof);
+        {
+            let qpos = self.data.qpos_mut();
+            for (j, &q) in self.robots[index].map.joints.iter().zip(&pose) {
+                qpos[j.qpos_adr] = q;
+            }
+        }
+        {
+            let dofs: Vec<usize> = self.robots[index].map.joints.iter().map(|j| j.dof_adr).collect();
+            let qvel = self.data.qvel_mut();
+            qvel[d..d + 6].fill(0.0);
+            for k in dofs {
+                qvel[k] = 0.0;
+            }
+        }
+        self.robots[index].servo.hold(&pose);
+        self.data.kinematics();
+        let low = self.lowest_point(index);
+        if low.is_finite() {
+            self.data.qpos_mut()[p + 2] += RESET_CLEARANCE - low;
+        }
+        self.apply_setpoints(index);
+        self.data.forward();
+        sensors::accumulate_foot_contacts(&self.data, &self.owners, &mut self.feet);
+        Ok(())
+    }
 }
 
 /// `mjSTATE_FULLPHYSICS` (time, qpos, qvel, act, history, plugin state).

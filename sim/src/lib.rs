@@ -5,6 +5,7 @@
 //! - [`model`]: resolves a robot's names to MuJoCo indices once.
 //! - [`servo`]: servo model (bus latency, velocity limit, position limits).
 //! - [`sensors`]: IMU, foot contacts, ground truth.
+//! - [`perturb`]: pushes on the torso, floor friction, random initial joint offsets.
 //! - [`harness`]: [`World`] (lock-step stepping) and [`Harness`]/[`RobotBus`], which implement
 //!   [`firmware_bridge::ServoBus`].
 //!
@@ -19,6 +20,7 @@ pub mod config;
 pub mod error;
 pub mod harness;
 pub mod model;
+pub mod perturb;
 pub mod scene;
 pub mod sensors;
 pub mod servo;

@@ -84,7 +84,7 @@ fn parse_push_dir(s: &str) -> Result<PushDirection, String> {
 impl Default for SimArgs {
     /// The command line's defaults (`synergait sim` with no arguments).
     fn default() -> Self {
-        Self { config: None, model: None, duration: 60.0, robots: None, seed: 1, realtime: false, stand: false, log: None, watch: false, view: false, json: false }
+        Self { config: None, model: None, duration: 60.0, robots: None, seed: 1, realtime: false, stand: false, log: None, watch: false, view: false, json: false, plot: None, push_at: None, push_ns: 0.5, push_dir: PushDirection::Left, push_window: synergait_sim::perturb::DEFAULT_PUSH_WINDOW_S, friction: None, joint_noise: 0.0 }
     }
 }
 
@@ -175,7 +175,8 @@ pub fn simulate(a: &SimArgs) -> anyhow::Result<control::RunSummary> {
     }
     anyhow::ensure!(a.duration.is_finite() && a.duration >= 0.0, "--duration: expected seconds >= 0, found {}", a.duration);
     let cfg = load_control(a.config.as_deref())?;
-    let world = build_world(&cfg, a.robots)?;
+    let mut world = build_world(&cfg, a.robots)?;
+    let pushes = perturb_world(a, &mut world)?;
     let n = world.robot_count();
     let (model, mut g) = build_generator(&cfg, a.model.as_deref(), n)?;
     let mut plant = SimPlant { world };
@@ -197,9 +198,41 @@ pub fn simulate(a: &SimArgs) -> anyhow::Result<control::RunSummary> {
         let base = watch_base(&cfg, &model, &g, plant.world.joint_names(0).unwrap_or(&[]))?;
         let mut w = control::watch::FileWatcher::spawn(base).context("starting the config watcher")?;
         eprintln!("watch: {} (+ its cpg config), checked every {} s", cfg.path.display(), control::watch::CHECK_PERIOD_S);
+        let mut plant = control::perturb::PushPlant { plant: &mut plant, pushes };
         return Ok(control::run_watched(&mut plant, &cfg, &mut g, &opts, tel.as_mut(), &mut w)?);
     }
+    let mut plant = control::perturb::PushPlant { plant: &mut plant, pushes };
     Ok(control::run(&mut plant, &cfg, &mut g, &opts, tel.as_mut())?)
+}
+
+/// Applies `a`'s perturbations to a freshly built `world`: floor friction (`--friction`),
+/// seeded initial joint offsets (`--joint-noise`, from `--seed`, per robot), and returns the
+/// pushes (`--push-at`, one per robot). Bad values are errors naming the flag.
+pub fn perturb_world(a: &SimArgs, world: &mut World) -> anyhow::Result<Pushes> {
+    if let Some(mu) = a.friction {
+        anyhow::ensure!(mu.is_finite() && mu > 0.0, "--friction: expected a friction coefficient > 0, found {mu}");
+        world.set_floor_friction(mu)?;
+    }
+    let noise = a.joint_noise;
+    anyhow::ensure!(noise.is_finite() && (0.0..=0.5).contains(&noise), "--joint-noise: expected radians in [0, 0.5], found {noise}");
+    if noise > 0.0 {
+        for r in 0..world.robot_count() {
+            let n = world.joint_names(r).map_or(0, |j| j.len());
+            let seed = a.seed.wrapping_mul(0x9E37_79B9).wrapping_add(r as u64);
+            let off = synergait_sim::perturb::joint_offsets(seed, n, noise)?;
+            world.offset_initial_pose(r, &off)?;
+        }
+    }
+    let mut pushes = Vec::new();
+    if let Some(at) = a.push_at {
+        anyhow::ensure!(at.is_finite() && at >= 0.0 && at < a.duration, "--push-at: expected seconds in [0, --duration = {}), found {at}", a.duration);
+        anyhow::ensure!(a.push_ns.is_finite() && a.push_ns >= 0.0, "--push-ns: expected an impulse in N·s >= 0, found {}", a.push_ns);
+        anyhow::ensure!(a.push_window.is_finite() && a.push_window > 0.0, "--push-window: expected seconds > 0, found {}", a.push_window);
+        for r in 0..world.robot_count() {
+            pushes.push(Push { robot: r, at_s: at, impulse_ns: a.push_ns, direction: a.push_dir, window_s: a.push_window });
+        }
+    }
+    Ok(Pushes::new(pushes)?)
 }
 
 /// The summary file next to a telemetry CSV: `out.csv` → `out.summary.txt`.

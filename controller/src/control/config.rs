@@ -123,6 +123,12 @@ struct File {
     limits: BTreeMap<String, [f64; 2]>,
     #[serde(default)]
     joints: Vec<JointMap>,
+    #[serde(default)]
+    feedback: super::feedback::FeedbackConfig,
+    #[serde(default)]
+    behaviour: super::behaviour::BehaviourConfig,
+    #[serde(default)]
+    schedule: Vec<super::behaviour::ScheduleEvent>,
 }
 
 /// A validated control config.
@@ -152,6 +158,12 @@ pub struct ControlConfig {
     pub limits: BTreeMap<String, [f64; 2]>,
     /// Channel → joint map.
     pub joints: Vec<JointMap>,
+    /// Sensory feedback (`[feedback]`: phase resetting, posture, fall detector).
+    pub feedback: super::feedback::FeedbackConfig,
+    /// Behaviour (`[behaviour]`: heading dynamics).
+    pub behaviour: super::behaviour::BehaviourConfig,
+    /// Timed style changes and heading goals (`[[schedule]]`), in time order.
+    pub schedule: Vec<super::behaviour::ScheduleEvent>,
 }
 
 fn resolve(file: &Path, rel: &str) -> PathBuf {
@@ -187,6 +199,9 @@ impl ControlConfig {
             stand: f.stand,
             limits: f.limits,
             joints: f.joints,
+            feedback: f.feedback,
+            behaviour: f.behaviour,
+            schedule: f.schedule,
         };
         cfg.validate()?;
         Ok(cfg)
@@ -229,6 +244,8 @@ impl ControlConfig {
                 return Err(self.key(format!("stand.{j}"), "missing: every joint in [limits] needs a standing pose"));
             }
         }
+        self.feedback.validate().map_err(|(k, r)| self.key(k, r))?;
+        self.behaviour.validate(&self.schedule).map_err(|(k, r)| self.key(k, r))?;
         for (i, m) in self.joints.iter().enumerate() {
             if !(m.scale.is_finite() && m.offset.is_finite()) {
                 return Err(self.key(format!("joints[{i}]"), "scale and offset must be finite"));

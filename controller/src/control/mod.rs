@@ -5,19 +5,26 @@
 //! - [`config`]: `config/control/*.toml` (rates, ramp, limits, fall detection, policies, standing
 //!   pose, channel → joint map).
 //! - [`sense`]: one robot's readings per tick (joints, IMU, contacts, base pose).
+//! - [`feedback`]: sensory feedback on the gait (phase resetting from foot contacts, IMU posture
+//!   feedback onto hips and ankles, the fall detector switch).
+//! - [`behaviour`]: timed style changes and the heading dynamics (steering by morphing).
 //! - [`safety`]: the per-robot safety filter.
 //! - [`clock`]: absolute wall-clock deadlines (sleep, then spin) and timing statistics.
 //! - [`telemetry`]: per-tick CSV through a buffered writer.
 //! - [`rt`]: optional SCHED_FIFO priority, memory locking and CPU pinning for hardware runs.
 //! - [`run_loop`]: the [`run_loop::Plant`] trait (MuJoCo world or servo bus) and [`run_loop::run`].
 //! - [`odometry`]: ground-truth distance, speed, drift, heading change, turning radius.
+//! - [`perturb`]: a simulated plant with torso pushes (robustness tests).
 //! - [`watch`]: live reload of the gait parameters (`--watch`), blended in without target jumps.
 //!
 //! Units: radians, seconds, Hz.
 
+pub mod behaviour;
 pub mod clock;
 pub mod config;
+pub mod feedback;
 pub mod odometry;
+pub mod perturb;
 pub mod rt;
 pub mod run_loop;
 pub mod safety;

@@ -12,7 +12,9 @@ use synergait_sim::World;
 
 use super::clock::{LoopClock, TimingStats};
 use super::odometry::{Odometry, OdometrySummary};
+use super::behaviour::Behaviour;
 use super::config::{ControlConfig, ControlConfigError, SafePolicy};
+use super::feedback::Feedback;
 use super::safety::{Mode, SafeReason, SafetyFilter, SafetyLimits};
 use super::sense::Sense;
 use super::telemetry::{Row, Telemetry};
@@ -402,9 +404,15 @@ pub fn run_watched(
     let mut senses = Vec::with_capacity(n);
     let mut cmds = Vec::with_capacity(n);
     let mut outs = Vec::with_capacity(n);
+    let mut feedback = Vec::with_capacity(n);
+    let mut behaviour = Vec::with_capacity(n);
     for r in 0..n {
         let names = plant.joint_names(r).to_vec();
         let (p, lim) = plan(cfg, &names, generator.channels())?;
+        let setup = |(k, why): (String, String)| ControlError::Config(ControlConfigError::Key { path: cfg.path.clone(), key: k, reason: why });
+        feedback.push(Feedback::new(&cfg.feedback, &names).map_err(|why| setup(("feedback.posture".into(), why)))?);
+        let start = generator.morph(r).weights().iter().enumerate().fold((0, f64::MIN), |b, (i, &w)| if w > b.1 { (i, w) } else { b }).0;
+        behaviour.push(Behaviour::new(&cfg.behaviour, &cfg.schedule, generator, start).map_err(setup)?);
         filters.push(SafetyFilter::new(lim));
         senses.push(Sense::new(names.len()));
         cmds.push(vec![0.0; names.len()]);
@@ -501,12 +509,22 @@ pub fn run_watched(
                 let m = &mut robots[r].max_tilt_rad;
                 *m = if m.is_nan() { x } else { m.max(x) };
             }
-            if filters[r].check_fall(tilt) {
-                filters[r].enter_safe(SafeReason::Fall);
+            // The fall criterion is always evaluated (and a fall recorded); the detector
+            // (`feedback.fall.enabled`) decides whether it puts the robot into the safe state.
+            let fell = filters[r].check_fall(tilt);
+            if fell && robots[r].fall_tick.is_none() {
                 robots[r].fall_tick = Some(k);
+            }
+            if fell && cfg.feedback.fall.enabled {
+                filters[r].enter_safe(SafeReason::Fall);
                 // Best effort: the fall is recorded whatever the bus answers.
                 let _ = plant.safe_state(r, cfg.safety.on_fall);
             } else {
+                let gait_on = !opts.stand_only && t >= ramp_s;
+                behaviour[r].step(r, t, gait_on, &senses[r], generator);
+                if !opts.stand_only {
+                    feedback[r].phase_reset(r, t, ramp_s + fade_s, &senses[r], generator);
+                }
                 let targets = generator.targets(r);
                 let p = &plans[r];
                 for (j, c) in cmds[r].iter_mut().enumerate() {
@@ -516,6 +534,7 @@ pub fn run_watched(
                     };
                     *c = p.stand[j] + gain * (mapped - p.stand[j]);
                 }
+                feedback[r].posture(senses[r].imu.as_ref(), dt, gain, &mut cmds[r]);
                 filters[r].filter(t, dt, &cmds[r], &mut outs[r]);
                 if let Err(e) = plant.actuate(r, &outs[r]) {
                     fault = Some(e);

@@ -18,8 +18,10 @@
 //! - **Torso** `T`: y = left shoulder (upper-arm) joint − right one; z = the trunk axis; x = y × z.
 //! - **Thigh / shank**: z = up along the segment (knee → hip, ankle → knee), **foot**: x = ankle →
 //!   toe (the ankle joint's first child joint, or its End Site). Their lateral axis (y) is a
-//!   fixed axis in the BVH joint's own frame, calibrated per clip as the direction that on
-//!   average matches the pelvis's y (this removes each file's rest-frame convention), then made
+//!   fixed axis in the BVH joint's own frame, calibrated per clip (this removes each file's
+//!   rest-frame convention): the mean hinge axis of the knee (thigh × shank, for thigh and shank)
+//!   or of the ankle (foot × shank), which points left when the joint flexes; where a hinge hardly
+//!   bends in the clip, the direction that on average matches the pelvis's y. It is then made
 //!   orthogonal to the segment's long axis.
 //!
 //! # Angles (radians; the same sign convention on both sides, mirrored)
@@ -85,13 +87,12 @@ pub enum RetargetError {
     #[error(transparent)]
     Demo(#[from] DemoError),
     /// A file could not be read.
-    #[error("{}: cannot read file: {source}", .file.display())]
+    #[error("{}: cannot read file: {error}", .file.display())]
     Io {
         /// The file.
         file: PathBuf,
-        /// The OS error.
-        #[source]
-        source: std::io::Error,
+        /// The OS error (in the message, not chained, so it prints once).
+        error: std::io::Error,
     },
     /// A retarget config (or the limits file it names) is malformed or inconsistent.
     #[error("{}: `{key}`: expected {expected}, found {found}", .file.display())]
@@ -344,21 +345,51 @@ pub fn anatomical_angles(
             )
         })
     };
+    // Hinge-calibrated lateral axis of the segment carried by BVH joint `j`: the mean, in j's
+    // frame, of the hinge axis `a × b` (knee: thigh × shank; ankle: foot × shank), weighted by
+    // the hinge's sine, which points left when the joint flexes. Falls back to `lateral` when the
+    // hinge hardly bends in the clip (mean sine < 0.05 rad).
+    let hinge = |j: usize,
+                 axes: &dyn Fn(&[Vector3<f64>]) -> Vector3<f64>,
+                 what: &str|
+     -> Result<Vector3<f64>, RetargetError> {
+        let s: Vector3<f64> = frames.iter().map(|(q, p)| q[j].inverse() * axes(p)).sum();
+        if s.norm() > 0.05 * frames.len() as f64 {
+            Ok(s.normalize())
+        } else {
+            lateral(j, what)
+        }
+    };
     let mut values = vec![Vec::with_capacity(frames.len()); ANGLE_NAMES.len()];
     for (si, s) in [&left, &right].into_iter().enumerate() {
         let m = if si == 0 { 1.0 } else { -1.0 };
-        let (lat_thigh, lat_shank, lat_foot) = (
-            lateral(s.hip, "thigh")?,
-            lateral(s.knee, "shank")?,
-            lateral(s.ankle, "foot")?,
-        );
+        let toe_of = |q: &[UnitQuaternion<f64>], p: &[Vector3<f64>]| match s.toe {
+            Toe::Joint(c) => p[c],
+            Toe::EndSite(o) => p[s.ankle] + q[s.ankle] * o,
+        };
+        let unit = |v: Vector3<f64>| v.try_normalize(1e-12).unwrap_or_else(Vector3::zeros);
+        let knee_axis =
+            |p: &[Vector3<f64>]| unit(p[s.knee] - p[s.hip]).cross(&unit(p[s.ankle] - p[s.knee]));
+        let lat_thigh = hinge(s.hip, &knee_axis, "thigh")?;
+        let lat_shank = hinge(s.knee, &knee_axis, "shank")?;
+        let lat_foot = {
+            let sum: Vector3<f64> = frames
+                .iter()
+                .map(|(q, p)| {
+                    q[s.ankle].inverse()
+                        * unit(toe_of(q, p) - p[s.ankle]).cross(&unit(p[s.ankle] - p[s.knee]))
+                })
+                .sum();
+            if sum.norm() > 0.05 * frames.len() as f64 {
+                sum.normalize()
+            } else {
+                lateral(s.ankle, "foot")?
+            }
+        };
         let base = 9 * si;
         for (k, (q, p)) in frames.iter().enumerate() {
             let pf = &pelvis[k];
-            let toe = match s.toe {
-                Toe::Joint(c) => p[c],
-                Toe::EndSite(o) => p[s.ankle] + q[s.ankle] * o,
-            };
+            let toe = toe_of(q, p);
             let thigh_v = p[s.knee] - p[s.hip];
             let shank_v = p[s.ankle] - p[s.knee];
             let foot_v = toe - p[s.ankle];
@@ -428,9 +459,9 @@ pub fn anatomical_angles_file(
     path: &Path,
     opts: &AnatomyOptions,
 ) -> Result<AnatomicalAngles, RetargetError> {
-    let bytes = std::fs::read(path).map_err(|source| RetargetError::Io {
+    let bytes = std::fs::read(path).map_err(|error| RetargetError::Io {
         file: path.to_path_buf(),
-        source,
+        error,
     })?;
     let bvh = Bvh::parse(&String::from_utf8_lossy(&bytes), path)?;
     anatomical_angles(&bvh, path, opts)
@@ -500,9 +531,9 @@ struct TermFile {
 impl RetargetConfig {
     /// Read a retarget config; its `limits` path is relative to the config's folder.
     pub fn load(path: &Path) -> Result<Self, RetargetError> {
-        let text = std::fs::read_to_string(path).map_err(|source| RetargetError::Io {
+        let text = std::fs::read_to_string(path).map_err(|error| RetargetError::Io {
             file: path.to_path_buf(),
-            source,
+            error,
         })?;
         let dir = path.parent().unwrap_or(Path::new("."));
         let cfg_err = |key: &str, expected: &str, found: String| RetargetError::Config {
@@ -523,9 +554,9 @@ impl RetargetConfig {
                 ))
             }
         };
-        let ltext = std::fs::read_to_string(&lpath).map_err(|source| RetargetError::Io {
+        let ltext = std::fs::read_to_string(&lpath).map_err(|error| RetargetError::Io {
             file: lpath.clone(),
-            source,
+            error,
         })?;
         Self::from_toml_str(&text, path, &ltext, &lpath)
     }
