@@ -20,17 +20,18 @@ bin=target/release/synergait
 mkdir -p out/human
 ref="$mocap/bandai_dataset-1_walk_normal_001.bvh"
 args=()
+tmp="${out%.toml}.tmp.toml"   # .toml: learn writes TOML
 for s in normal happy sad angry; do
   "$bin" retarget --bvh "$mocap/bandai_dataset-1_walk_${s}_001.bvh" --reference "$ref" --config "$cfg" -o "out/human/$s.csv" >/dev/null
   args+=(--style "$s=out/human/$s.csv")
 done
-"$bin" learn "${args[@]}" --sources 3 --rate 125 --seed 1 -o "$out.tmp"
+"$bin" learn "${args[@]}" --sources 3 --rate 125 --seed 1 -o "$tmp"
 {
   echo "# Human motion on the OP3: Bandai dataset-1 walks (normal, happy, sad, angry) retargeted by"
   echo "# \`synergait retarget\` with $cfg (deviations from the normal walk's mean anatomical angles),"
   echo "# learned with 3 shared sources. Generated, do not edit; regenerate with scripts/make-human-model.sh."
   echo "# Run: synergait sim --config config/control/op3-human.toml --duration 20"
-  cat "$out.tmp"
+  cat "$tmp"
 } > "$out"
-rm -f "$out.tmp"
+rm -f "$tmp"
 echo "wrote $out"
