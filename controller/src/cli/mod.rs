@@ -13,6 +13,7 @@ pub mod retarget;
 pub mod pattern;
 pub mod sync;
 pub mod sim;
+pub mod sweep;
 pub mod run;
 
 /// synergait: humanoid gaits learned from demonstrations, generated online by coupled oscillators.
@@ -47,6 +48,8 @@ pub enum Command {
     Sync(sync::SyncArgs),
     /// Run the control loop in MuJoCo (lock-step; OP3 with the shipped gait by default).
     Sim(sim::SimArgs),
+    /// Robustness protocol in MuJoCo: seeds × friction × joint noise, sideways pushes; table and totals.
+    Sweep(sweep::SweepArgs),
     /// Run the control loop on a Dynamixel bus (or the emulator's pty): ramp, gait, safe shutdown.
     Run(run::RunArgs),
 }
@@ -64,6 +67,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Evaluate(a) => evaluate::run(a),
         Command::Sync(a) => sync::run(a),
         Command::Sim(a) => sim::run(a),
+        Command::Sweep(a) => sweep::run(a),
         Command::Run(a) => run::run(a),
     }
 }
