@@ -364,6 +364,13 @@ impl World {
         viewer.sync_data(&mut self.data);
     }
 
+    /// The MuJoCo data, mutable, for the offscreen renderer's scene update (which reads the
+    /// state and does not step or change the physics).
+    #[cfg(feature = "render")]
+    pub(crate) fn data_for_render(&mut self) -> &mut MjData<Box<MjModel>> {
+        &mut self.data
+    }
+
     /// Copies the full physics state (time, qpos, qvel, act, ctrl, ...) into `out`, for
     /// determinism checks; returns the number of values. `out` must hold
     /// [`World::state_len`] values (extra entries are left alone).

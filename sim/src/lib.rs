@@ -8,6 +8,8 @@
 //! - [`perturb`]: pushes on the torso, floor friction, random initial joint offsets.
 //! - [`harness`]: [`World`] (lock-step stepping) and [`Harness`]/[`RobotBus`], which implement
 //!   [`firmware_bridge::ServoBus`].
+//! - `render` (feature `render`, default): offscreen PNG frames through EGL.
+//! - `viewer` (feature `viewer`): MuJoCo's native viewer window.
 //!
 //! Units: radians, rad/s, N·m, N, metres, seconds. World frame: Z up, floor at z = 0.
 //!
@@ -21,9 +23,13 @@ pub mod error;
 pub mod harness;
 pub mod model;
 pub mod perturb;
+#[cfg(feature = "render")]
+pub mod render;
 pub mod scene;
 pub mod sensors;
 pub mod servo;
+#[cfg(feature = "viewer")]
+pub mod viewer;
 
 pub use config::{ImuSource, Integrator, JointConfig, Placement, RobotConfig, SceneConfig, ServoConfig};
 pub use error::{Result, SimError};

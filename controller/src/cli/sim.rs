@@ -16,7 +16,7 @@ use crate::synergy::model::SynergyModel;
 /// Arguments of `synergait sim` (command line and library: tests build it with
 /// `SimArgs { duration: 2.0, ..SimArgs::default() }`).
 #[derive(Debug, Clone, clap::Args)]
-#[command(after_help = "Examples:\n  synergait sim\n  synergait sim --duration 30 --robots 4 --log out.csv\n  synergait sim --realtime --stand\n  synergait sim --realtime --watch --duration 600   # edit the configs while it runs\n  synergait sim --realtime --view   # build with `--features viewer`\n\nWatch (--watch): the control config and its CPG config are polled every 0.25 s; live keys are\njoints[i].scale/offset, startup.gait_fade_s, oscillator.alpha and oscillator.omega0_rad_s.<style>,\nblended in over startup.gait_fade_s (>= 0.5 s). An edit to another key or an invalid value is\nrejected with the file and key on stderr; the run goes on with the last good config.\n\nView (--view): MuJoCo's native viewer; needs a build with `cargo build --release -p synergait\n--features viewer` and a display with OpenGL.")]
+#[command(after_help = "Examples:\n  synergait sim\n  synergait sim --duration 30 --robots 4 --log out.csv\n  synergait sim --realtime --stand\n  synergait sim --realtime --watch --duration 600   # edit the configs while it runs\n  synergait sim --realtime --view   # build with `--features viewer`\n  synergait sim --duration 10 --robots 4 --record out/frames   # PNG frames (+ sim.mp4 with ffmpeg)\n\nWatch (--watch): the control config and its CPG config are polled every 0.25 s; live keys are\njoints[i].scale/offset, startup.gait_fade_s, oscillator.alpha, oscillator.omega0_rad_s.<style> and\ncoupling.strength (blended in over startup.gait_fade_s, >= 0.5 s), and safety.max_velocity_rad_s,\nsafety.max_tilt_rad and the values of limits.<joint> (at the next tick; a tightened joint limit\nmoves in at the speed limit). An edit to another key or an invalid value is\nrejected with the file and key on stderr; the run goes on with the last good config.\n\nView (--view): MuJoCo's native viewer, synced every control tick and paced to real time; needs a\nbuild with `cargo build --release -p synergait --features viewer` and a display (DISPLAY or\nWAYLAND_DISPLAY) with OpenGL. Closing the window ends the run.\n\nRecord (--record DIR): DIR/frame_00000.png, ... rendered offscreen through EGL (libEGL.so.1 and a\nGPU driver or Mesa's software device: apt-get install libegl1 libegl-mesa0 libgl1-mesa-dri);\nMUJOCO_GL=osmesa/glfw is refused (unset it or set MUJOCO_GL=egl). With ffmpeg: DIR/sim.mp4.")]
 pub struct SimArgs {
     /// Control config [default: config/control/default.toml].
     #[arg(long, value_name = "TOML")]
@@ -45,9 +45,14 @@ pub struct SimArgs {
     /// Reload the live gait parameters when the config files change (see below).
     #[arg(long)]
     pub watch: bool,
-    /// Show the run in MuJoCo's viewer (cargo feature `viewer`; needs a display).
+    /// Show the run in MuJoCo's viewer (cargo feature `viewer`; needs a display). Paced to
+    /// real time; closing the window ends the run.
     #[arg(long)]
     pub view: bool,
+    /// Record the run as PNG frames rendered offscreen (640x480, 25 per simulated second) into
+    /// DIR, plus DIR/sim.mp4 if ffmpeg is on the PATH. Needs EGL (see below).
+    #[arg(long, value_name = "DIR")]
+    pub record: Option<PathBuf>,
     /// Print the summary as one JSON object (robot 0's walk at the top level, every robot in
     /// `robots`, loop timing in `loop`) instead of text.
     #[arg(long)]
@@ -84,7 +89,7 @@ fn parse_push_dir(s: &str) -> Result<PushDirection, String> {
 impl Default for SimArgs {
     /// The command line's defaults (`synergait sim` with no arguments).
     fn default() -> Self {
-        Self { config: None, model: None, duration: 60.0, robots: None, seed: 1, realtime: false, stand: false, log: None, watch: false, view: false, json: false, plot: None, push_at: None, push_ns: 0.5, push_dir: PushDirection::Left, push_window: synergait_sim::perturb::DEFAULT_PUSH_WINDOW_S, friction: None, joint_noise: 0.0 }
+        Self { config: None, model: None, duration: 60.0, robots: None, seed: 1, realtime: false, stand: false, log: None, watch: false, view: false, record: None, json: false, plot: None, push_at: None, push_ns: 0.5, push_dir: PushDirection::Left, push_window: synergait_sim::perturb::DEFAULT_PUSH_WINDOW_S, friction: None, joint_noise: 0.0 }
     }
 }
 
@@ -106,16 +111,32 @@ pub fn load_control(path: Option<&Path>) -> anyhow::Result<ControlConfig> {
 }
 
 /// The model and CPG config of `cfg` (model overridden by `model`), and the generator for
-/// `robots` uncoupled robots started in the configured style.
+/// `robots` robots started in the configured style, coupled as the CPG config's `[coupling]`
+/// says (`topology`, `strength` per edge in 1/s, through oscillator `unit`; on from the first
+/// tick — `start_s` is for `synergait sync`). One robot, or `topology = "none"`: uncoupled.
 pub fn build_generator(cfg: &ControlConfig, model: Option<&Path>, robots: usize) -> anyhow::Result<(SynergyModel, Generator)> {
     let mpath = model.unwrap_or(&cfg.model);
     let model = SynergyModel::load(mpath)?;
-    let cpg = match &cfg.cpg {
-        Some(p) => CpgConfig::load(p)?,
-        None => CpgConfig::default(),
+    let (cpg, cpath) = match &cfg.cpg {
+        Some(p) => (CpgConfig::load(p)?, p.clone()),
+        None => (CpgConfig::default(), PathBuf::from("<built-in cpg config>")),
     };
-    let mut g = Generator::with_robots(&model, &cpg, robots, &crate::cpg::CouplingGraph::none())
-        .with_context(|| format!("building the generator for {}", mpath.display()))?;
+    let c = &cpg.coupling;
+    anyhow::ensure!(
+        c.unit < model.n_sources(),
+        "{}: `coupling.unit` = {}: the model {} has {} oscillators (sources); allowed [0, {})",
+        cpath.display(),
+        c.unit,
+        mpath.display(),
+        model.n_sources(),
+        model.n_sources()
+    );
+    let graph = crate::cpg::CouplingGraph::from_topology(c.topology, robots, c.unit, c.strength);
+    let mut g = Generator::with_robots(&model, &cpg, robots, &graph)
+        .with_context(|| format!("building the generator for {} with {}", mpath.display(), cpath.display()))?;
+    for w in g.stability_warnings() {
+        eprintln!("warning: {}: {w}", cpath.display());
+    }
     let style = match &cfg.style {
         Some(s) => g.style_index(s).with_context(|| {
             format!("{}: `style`: the model {} has no style '{s}'", cfg.path.display(), mpath.display())
@@ -160,12 +181,128 @@ fn check_view() -> anyhow::Result<()> {
     anyhow::bail!("--view: this synergait was built without the viewer; build it with `cargo build --release -p synergait --features viewer` (needs a display with OpenGL)")
 }
 
-/// `--view` with the `viewer` feature: a display is needed.
+/// `--view` with the `viewer` feature: a display is needed (the window opens once the world is
+/// built, before the first tick).
 #[cfg(feature = "viewer")]
 fn check_view() -> anyhow::Result<()> {
-    let has = |v: &str| std::env::var_os(v).is_some_and(|x| !x.is_empty());
-    anyhow::ensure!(has("DISPLAY") || has("WAYLAND_DISPLAY"), "--view: no display (DISPLAY and WAYLAND_DISPLAY are unset); run without --view or on a machine with a display and OpenGL");
-    anyhow::bail!("--view: the viewer handle is not reachable from the controller yet (synergait-sim does not expose a viewer launcher); use `cargo run -p synergait-sim --features viewer --example view`")
+    anyhow::ensure!(synergait_sim::viewer::display_available(), "--view: no display (DISPLAY and WAYLAND_DISPLAY are unset); run without --view, on a machine with a display and OpenGL, or use --record DIR to render frames offscreen");
+    Ok(())
+}
+
+/// `--record`: frames per simulated second (one every `control_hz / RECORD_FPS` ticks, rounded).
+pub const RECORD_FPS: f64 = 25.0;
+
+/// What `--view` and `--record` do after every control tick: sync the viewer, write a frame.
+/// A failure is kept (the run stops at the next tick) and reported after the run.
+struct Frames {
+    #[cfg(feature = "viewer")]
+    view: Option<synergait_sim::viewer::Viewer>,
+    rec: Option<synergait_sim::render::Recorder>,
+    every: u64,
+    ticks: u64,
+    stop: std::rc::Rc<std::cell::Cell<bool>>,
+    error: Option<String>,
+}
+
+impl Frames {
+    /// Open the viewer (`--view`) and the offscreen recorder (`--record`, first frame at t = 0)
+    /// on `world`; errors name the flag and what is missing.
+    fn open(a: &SimArgs, world: &mut World, control_hz: f64) -> anyhow::Result<Frames> {
+        let every = ((control_hz / RECORD_FPS).round() as u64).max(1);
+        let mut f = Frames {
+            #[cfg(feature = "viewer")]
+            view: None,
+            rec: None,
+            every,
+            ticks: 0,
+            stop: Default::default(),
+            error: None,
+        };
+        #[cfg(feature = "viewer")]
+        if a.view {
+            f.view = Some(synergait_sim::viewer::Viewer::launch(world).context("--view")?);
+        }
+        if let Some(dir) = &a.record {
+            let (w, h) = synergait_sim::render::DEFAULT_SIZE;
+            let mut r = synergait_sim::render::Recorder::new(world, dir, w, h).with_context(|| format!("--record {}", dir.display()))?;
+            r.capture(world).with_context(|| format!("--record {}", dir.display()))?;
+            f.rec = Some(r);
+        }
+        Ok(f)
+    }
+
+    /// After a tick (the world has stepped).
+    fn after_tick(&mut self, world: &mut World) {
+        self.ticks += 1;
+        #[cfg(feature = "viewer")]
+        if let Some(v) = &mut self.view {
+            if !v.running() {
+                self.stop.set(true);
+            } else if let Err(e) = v.sync(world) {
+                self.error = Some(format!("--view: {e}"));
+                self.stop.set(true);
+            }
+        }
+        if let Some(r) = &mut self.rec {
+            if self.ticks % self.every == 0 && self.error.is_none() {
+                if let Err(e) = r.capture(world) {
+                    self.error = Some(format!("--record {}: {e}", r.dir().display()));
+                    self.stop.set(true);
+                }
+            }
+        }
+    }
+
+    /// After the run: report a failure, or where the frames are (and encode `sim.mp4`).
+    fn finish(&self, control_hz: f64) -> anyhow::Result<()> {
+        if let Some(e) = &self.error {
+            anyhow::bail!("{e}");
+        }
+        if let Some(r) = &self.rec {
+            let fps = control_hz / self.every as f64;
+            let (w, h) = r.size();
+            eprintln!("record: {} frames {w}x{h} at {fps} fps in {}", r.frames(), r.dir().display());
+            match synergait_sim::render::encode_mp4(r.dir(), fps).with_context(|| format!("--record {}", r.dir().display()))? {
+                Some(mp4) => eprintln!("record: {}", mp4.display()),
+                None => eprintln!("record: no ffmpeg on the PATH, no mp4 (the PNG frames are complete)"),
+            }
+        }
+        Ok(())
+    }
+}
+
+/// A plant with [`Frames`] after every tick; `world` reaches the inner plant's world.
+struct FramePlant<P> {
+    inner: P,
+    world: fn(&mut P) -> &mut World,
+    frames: Frames,
+}
+
+impl<P: control::Plant> control::Plant for FramePlant<P> {
+    fn robots(&self) -> usize {
+        self.inner.robots()
+    }
+    fn joint_names(&self, r: usize) -> &[String] {
+        self.inner.joint_names(r)
+    }
+    fn sense(&mut self, r: usize, out: &mut control::sense::Sense) -> Result<(), firmware_bridge::BusError> {
+        self.inner.sense(r, out)
+    }
+    fn actuate(&mut self, r: usize, targets: &[firmware_bridge::JointCommand]) -> Result<(), firmware_bridge::BusError> {
+        self.inner.actuate(r, targets)
+    }
+    fn advance(&mut self) -> Result<(), firmware_bridge::BusError> {
+        self.inner.advance()?;
+        let w = (self.world)(&mut self.inner);
+        self.frames.after_tick(w);
+        Ok(())
+    }
+    fn safe_state(&mut self, r: usize, policy: control::SafePolicy) -> Result<(), firmware_bridge::BusError> {
+        self.inner.safe_state(r, policy)
+    }
+    fn real_time(&self) -> bool {
+        self.inner.real_time()
+    }
 }
 
 /// Run a simulation (`--watch` and `--view` included); returns the summary.
@@ -173,12 +310,18 @@ pub fn simulate(a: &SimArgs) -> anyhow::Result<control::RunSummary> {
     if a.view {
         check_view()?;
     }
+    if let Some(dir) = &a.record {
+        synergait_sim::render::check_gl_env().with_context(|| format!("--record {}", dir.display()))?;
+    }
     anyhow::ensure!(a.duration.is_finite() && a.duration >= 0.0, "--duration: expected seconds >= 0, found {}", a.duration);
     let cfg = load_control(a.config.as_deref())?;
     let mut world = build_world(&cfg, a.robots)?;
     let pushes = perturb_world(a, &mut world)?;
     let n = world.robot_count();
     let (model, mut g) = build_generator(&cfg, a.model.as_deref(), n)?;
+    let frames = Frames::open(a, &mut world, cfg.rates.control_hz)?;
+    let stop_frames = frames.stop.clone();
+    let stop = move || firmware_bridge::fault::stop_requested() || stop_frames.get();
     let mut plant = SimPlant { world };
     let mut tel = match &a.log {
         Some(p) => Some(control::telemetry::Telemetry::create(p).with_context(|| format!("{}: cannot create the telemetry file", p.display()))?),
@@ -188,21 +331,27 @@ pub fn simulate(a: &SimArgs) -> anyhow::Result<control::RunSummary> {
     let styles: Vec<String> = model.styles.iter().map(|s| s.name.clone()).collect();
     let opts = LoopOptions {
         ticks: (a.duration * cfg.rates.control_hz).round() as u64,
-        paced: a.realtime,
+        paced: a.realtime || a.view,
         seed: a.seed,
         stand_only: a.stand,
-        stop: &firmware_bridge::fault::stop_requested,
+        stop: &stop,
         styles: &styles,
     };
     if a.watch {
         let base = watch_base(&cfg, &model, &g, plant.world.joint_names(0).unwrap_or(&[]))?;
         let mut w = control::watch::FileWatcher::spawn(base).context("starting the config watcher")?;
         eprintln!("watch: {} (+ its cpg config), checked every {} s", cfg.path.display(), control::watch::CHECK_PERIOD_S);
-        let mut plant = control::perturb::PushPlant { plant: &mut plant, pushes };
-        return Ok(control::run_watched(&mut plant, &cfg, &mut g, &opts, tel.as_mut(), &mut w)?);
+        let inner = control::perturb::PushPlant { plant: &mut plant, pushes };
+        let mut plant = FramePlant { inner, world: |p| &mut p.plant.world, frames };
+        let s = control::run_watched(&mut plant, &cfg, &mut g, &opts, tel.as_mut(), &mut w)?;
+        plant.frames.finish(cfg.rates.control_hz)?;
+        return Ok(s);
     }
-    let mut plant = control::perturb::PushPlant { plant: &mut plant, pushes };
-    Ok(control::run(&mut plant, &cfg, &mut g, &opts, tel.as_mut())?)
+    let inner = control::perturb::PushPlant { plant: &mut plant, pushes };
+    let mut plant = FramePlant { inner, world: |p| &mut p.plant.world, frames };
+    let s = control::run(&mut plant, &cfg, &mut g, &opts, tel.as_mut())?;
+    plant.frames.finish(cfg.rates.control_hz)?;
+    Ok(s)
 }
 
 /// Applies `a`'s perturbations to a freshly built `world`: floor friction (`--friction`),

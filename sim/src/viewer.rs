@@ -1,0 +1,86 @@
+//! MuJoCo's native (passive) viewer on a [`World`] (cargo feature `viewer`): the simulation
+//! keeps stepping on the caller's thread; [`Viewer::sync`] copies the present state into the
+//! viewer and draws one frame (call it once per control tick). Needs a display (`DISPLAY` or
+//! `WAYLAND_DISPLAY`) with OpenGL; [`Viewer::launch`] checks for one first and says what is
+//! missing instead of failing deep inside the windowing library.
+
+use mujoco_rs::viewer::MjViewer;
+
+use crate::harness::World;
+
+/// Why the viewer could not be opened or drawn.
+#[derive(Debug, thiserror::Error)]
+pub enum ViewerError {
+    /// Neither `DISPLAY` nor `WAYLAND_DISPLAY` is set.
+    #[error("no display: DISPLAY and WAYLAND_DISPLAY are unset (the viewer needs an X11 or Wayland display with OpenGL; run without the viewer, or record offscreen frames instead)")]
+    NoDisplay,
+    /// The window or its OpenGL context could not be created, or drawing failed.
+    #[error("MuJoCo viewer: {what}: {detail}")]
+    Viewer {
+        /// What failed (`opening the window`, `drawing a frame`).
+        what: &'static str,
+        /// The viewer's error with its causes.
+        detail: String,
+    },
+}
+
+/// True if `DISPLAY` or `WAYLAND_DISPLAY` is set and not empty.
+pub fn display_available() -> bool {
+    let has = |v: &str| std::env::var_os(v).is_some_and(|x| !x.is_empty());
+    has("DISPLAY") || has("WAYLAND_DISPLAY")
+}
+
+/// The error with its chain of causes on one line.
+fn chain(e: &dyn std::error::Error) -> String {
+    let mut s = e.to_string();
+    let mut src = e.source();
+    while let Some(c) = src {
+        s.push_str(": ");
+        s.push_str(&c.to_string());
+        src = c.source();
+    }
+    s
+}
+
+/// A passive MuJoCo viewer window showing one [`World`].
+pub struct Viewer {
+    inner: MjViewer,
+    frames: u64,
+}
+
+impl std::fmt::Debug for Viewer {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Viewer").field("frames", &self.frames).field("running", &self.running()).finish()
+    }
+}
+
+impl Viewer {
+    /// Open the viewer window on `world`'s model. Fails with [`ViewerError::NoDisplay`] before
+    /// touching the windowing system when no display is set.
+    pub fn launch(world: &World) -> Result<Viewer, ViewerError> {
+        if !display_available() {
+            return Err(ViewerError::NoDisplay);
+        }
+        let inner = MjViewer::launch_passive(world.model(), 0).map_err(|e| ViewerError::Viewer { what: "opening the window", detail: chain(&e) })?;
+        Ok(Viewer { inner, frames: 0 })
+    }
+
+    /// False once the user has closed the window.
+    pub fn running(&self) -> bool {
+        self.inner.running()
+    }
+
+    /// Show `world`'s present state: sync the viewer's copy (a perturbation made with the mouse
+    /// is applied to `world`) and draw one frame, processing window events.
+    pub fn sync(&mut self, world: &mut World) -> Result<(), ViewerError> {
+        world.sync_viewer(&mut self.inner);
+        self.inner.render().map_err(|e| ViewerError::Viewer { what: "drawing a frame", detail: chain(&e) })?;
+        self.frames += 1;
+        Ok(())
+    }
+
+    /// Frames drawn so far.
+    pub fn frames(&self) -> u64 {
+        self.frames
+    }
+}
