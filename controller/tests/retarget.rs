@@ -463,6 +463,24 @@ fn real_walks_have_physiological_knees_half_a_cycle_apart() {
     }
 }
 
+/// `text` with every `scale = <number>` multiplied by `k`.
+fn scale_gains(text: &str, k: f64) -> String {
+    let mut out = String::new();
+    let mut rest = text;
+    while let Some(i) = rest.find("scale = ") {
+        out.push_str(&rest[..i + 8]);
+        rest = &rest[i + 8..];
+        let n = rest
+            .find(|c: char| !(c.is_ascii_digit() || c == '.' || c == '-'))
+            .unwrap_or(rest.len());
+        let v: f64 = rest[..n].parse().expect("a number after `scale = `");
+        let _ = write!(out, "{:?}", v * k);
+        rest = &rest[n..];
+    }
+    out.push_str(rest);
+    out
+}
+
 fn op3_config() -> RetargetConfig {
     RetargetConfig::load(&root().join("config/retarget/op3.toml"))
         .expect("shipped retarget config loads")
@@ -498,14 +516,10 @@ fn op3_map_signs_and_clamps() {
         assert!(((rh[f] - 0.3) - (lh[f] + 0.3)).abs() < 1e-9, "frame {f}");
     }
     // Huge gains: every value stays within the limits and clamping is counted.
-    let text = std::fs::read_to_string(root().join("config/retarget/op3.toml"))
-        .unwrap()
-        .replace("scale = ", "scale = 40 * ");
-    let text = text
-        .replace("40 * 1.0", "40.0")
-        .replace("40 * 0.5", "20.0")
-        .replace("40 * 0.3", "12.0")
-        .replace("40 * -0.5", "-20.0");
+    let text = scale_gains(
+        &std::fs::read_to_string(root().join("config/retarget/op3.toml")).unwrap(),
+        40.0,
+    );
     let limits_path = root().join("config/control/default.toml");
     let big = RetargetConfig::from_toml_str(
         &text,
@@ -1018,4 +1032,84 @@ fn op3_signs_in_mujoco() {
         head(&w),
         head(&stand)
     );
+}
+
+#[test]
+fn styles_carry_onto_the_op3() {
+    let Some(dir) = mocap() else { return };
+    let cfg = op3_config();
+    let opts = AnatomyOptions::default();
+    let normal = anatomical_angles_file(&dir.join("bandai_dataset-1_walk_normal_001.bvh"), &opts)
+        .unwrap()
+        .means();
+    let robot = |style: &str| {
+        let a = anatomical_angles_file(
+            &dir.join(format!("bandai_dataset-1_walk_{style}_001.bvh")),
+            &opts,
+        )
+        .unwrap();
+        retarget(&a, &cfg, Some(&normal))
+    };
+    let (happy, sad) = (robot("happy"), robot("sad"));
+    let col = |m: &synergait::demo::retarget::RobotMotion, j: &str| {
+        m.values[m.joints.iter().position(|x| x == j).unwrap()].clone()
+    };
+    let pp = |v: &[f64]| {
+        v.iter().cloned().fold(f64::MIN, f64::max) - v.iter().cloned().fold(f64::MAX, f64::min)
+    };
+    let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
+    for arm in ["r_sho_pitch", "l_sho_pitch"] {
+        let (h, s) = (pp(&col(&happy, arm)), pp(&col(&sad, arm)));
+        assert!(
+            h > 4.0 * s && h > 0.8,
+            "{arm}: happy arm swing {h:.2} rad vs sad {s:.2} rad"
+        );
+    }
+    // Posture relative to the normal walk: the sad walker looks down, the happy one up.
+    let (h, s) = (
+        mean(&col(&happy, "head_tilt")),
+        mean(&col(&sad, "head_tilt")),
+    );
+    assert!(
+        s < -0.15 && h > 0.0,
+        "head tilt: happy {h:+.3}, sad {s:+.3} rad"
+    );
+    // The shipped model keeps the human cadence per style.
+    let model =
+        synergait::synergy::model::SynergyModel::load(&root().join("config/models/op3-human.toml"))
+            .expect("shipped human model");
+    let period = |n: &str| {
+        model
+            .styles
+            .iter()
+            .find(|s| s.name == n)
+            .unwrap_or_else(|| panic!("no style {n}"))
+            .period_s
+    };
+    assert!(
+        period("happy") < period("normal") && period("normal") < period("sad"),
+        "periods happy {} normal {} sad {}",
+        period("happy"),
+        period("normal"),
+        period("sad")
+    );
+    assert!((period("sad") - 1.65).abs() < 0.1 && (period("happy") - 1.02).abs() < 0.1);
+}
+
+#[test]
+fn shipped_human_model_walks_in_sim() {
+    let a = synergait::cli::sim::SimArgs {
+        config: Some(root().join("config/control/op3-human.toml")),
+        duration: 12.0,
+        ..synergait::cli::sim::SimArgs::default()
+    };
+    let s = synergait::cli::sim::simulate(&a).expect("sim runs");
+    let r = &s.robots[0];
+    assert_eq!(r.fall_tick, None, "the normal style fell: {s}");
+    assert!(
+        r.odometry.distance_m > 0.4,
+        "walked only {:.2} m forward in 12 s",
+        r.odometry.distance_m
+    );
+    assert!(r.max_tilt_rad < 0.3, "max tilt {:.3} rad", r.max_tilt_rad);
 }
