@@ -1,0 +1,130 @@
+//! The walking pattern generator: its IK agrees with the MuJoCo model's joint axes, its
+//! demonstrations walk open-loop in MuJoCo, the CLI writes them and reports bad input, and the
+//! shipped walking model is what the documented recipe (pattern → learn) produces.
+
+mod common;
+
+use std::process::Command;
+
+use firmware_bridge::{JointCommand, ServoBus};
+use synergait::pattern::ik::{leg_ik, FootTarget, LegGeometry, Side};
+use synergait::pattern::{Pattern, PatternConfig};
+use synergait::synergy::model::SynergyModel;
+use synergait_sim::{SceneConfig, World};
+
+use common::BIN;
+
+fn root() -> std::path::PathBuf {
+    std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..")
+}
+
+/// Hold the IK pose with both ankle points at (0, y, −0.2) from their hips for 4 s.
+fn hold_feet_at(y: f64) -> (synergait_sim::BaseState, synergait_sim::FootContacts) {
+    let scene = SceneConfig::load(root().join("config/sim/scene.toml")).unwrap();
+    let mut w = World::new(&scene).unwrap();
+    let names = w.joint_names(0).unwrap().to_vec();
+    let stand = w.stand_pose(0).unwrap().to_vec();
+    let mut goal = stand.clone();
+    for side in [Side::Left, Side::Right] {
+        let a = leg_ik(&LegGeometry::OP3, side, &FootTarget { ankle: [0.0, y, -0.2], yaw: 0.0 }, 0.0).unwrap();
+        for (n, v) in a.named() {
+            let j = names.iter().position(|x| *x == format!("{}{n}", side.prefix())).unwrap();
+            goal[j] = v;
+        }
+    }
+    let mut cmd = vec![JointCommand::default(); names.len()];
+    for k in 0..500 {
+        let f = (k as f64 / 250.0).min(1.0);
+        for (c, (s, g)) in cmd.iter_mut().zip(stand.iter().zip(&goal)) {
+            c.position = s + f * (g - s);
+        }
+        w.bus(0).unwrap().write_targets(&cmd).unwrap();
+        w.tick();
+    }
+    (w.base_state(0).unwrap(), w.foot_contacts(0).unwrap())
+}
+
+#[test]
+fn ik_signs_match_the_mujoco_model() {
+    // Feet moved 3 cm to the left under the hips: the torso moves 3 cm to the right, stays
+    // upright, and both soles stay flat (several contact points each).
+    let (b0, _) = hold_feet_at(0.0);
+    let (b, c) = hold_feet_at(0.03);
+    assert!((b.position[1] - b0.position[1] + 0.03).abs() < 0.006, "torso y {:.4} vs {:.4}", b.position[1], b0.position[1]);
+    assert!((b.tilt() - b0.tilt()).abs() < 0.02, "tilt {:.4} vs {:.4}", b.tilt(), b0.tilt());
+    assert!(c.left.points >= 3 && c.right.points >= 3, "flat soles: {c:?}");
+}
+
+#[test]
+fn the_straight_demonstration_walks_open_loop() {
+    let cfg = PatternConfig::load(&root().join("config/gaits/op3-walk.toml")).unwrap();
+    let scene = SceneConfig::load(root().join("config/sim/scene.toml")).unwrap();
+    let p = Pattern::from_config(&cfg, "straight").unwrap();
+    let r = synergait::cli::pattern::check(&scene, &p, 8.0).unwrap();
+    assert!(r.fell_at_s.is_none(), "{r:?}");
+    // 1 s ramp, then 7 s at the commanded 2 · step / period.
+    let commanded = 2.0 * p.params.step_m / p.params.period_s * 7.0;
+    assert!(r.forward_m > 0.8 * commanded, "{r:?} (commanded {commanded:.3} m)");
+    let left = synergait::cli::pattern::check(&scene, &Pattern::from_config(&cfg, "left").unwrap(), 8.0).unwrap();
+    assert!(left.fell_at_s.is_none() && left.heading_deg > 90.0, "{left:?}");
+}
+
+#[test]
+fn cli_writes_one_csv_per_style_and_names_bad_input() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = Command::new(BIN).args(["pattern", "-o"]).arg(dir.path()).current_dir(root()).output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    for s in ["straight", "left", "right", "slow", "fast"] {
+        let text = std::fs::read_to_string(dir.path().join(format!("{s}.csv"))).unwrap();
+        let header = text.lines().find(|l| !l.starts_with('#')).unwrap();
+        assert!(header.starts_with("time,r_hip_yaw,") && header.ends_with("l_sho_pitch"), "{header}");
+    }
+    let out = Command::new(BIN).args(["pattern", "--style", "moonwalk", "-o"]).arg(dir.path()).current_dir(root()).output().unwrap();
+    let e = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success() && e.contains("moonwalk") && e.contains("straight"), "{e}");
+    // An unknown key in a style and an out-of-range value are named.
+    let text = std::fs::read_to_string(root().join("config/gaits/op3-walk.toml")).unwrap();
+    let bad = dir.path().join("bad.toml");
+    std::fs::write(&bad, text.replace("turn_deg = 45.0", "turn_degs = 45.0")).unwrap();
+    let e = PatternConfig::load(&bad).unwrap_err().to_string();
+    assert!(e.contains("style[1].turn_degs") && e.contains("bad.toml"), "{e}");
+    std::fs::write(&bad, text.replace("height_m = 0.2 ", "height_m = 0.3 ")).unwrap();
+    let e = PatternConfig::load(&bad).unwrap_err().to_string();
+    assert!(e.contains("height_m") && e.contains("0.3"), "{e}");
+}
+
+#[test]
+fn the_shipped_walking_model_is_reproduced_by_its_recipe() {
+    let dir = tempfile::tempdir().unwrap();
+    let ok = |c: &mut Command| {
+        let o = c.current_dir(root()).output().unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    };
+    ok(Command::new(BIN).args(["pattern", "-o"]).arg(dir.path()));
+    // The recipe of scripts/make-walk-model.sh.
+    let mut learn = Command::new(BIN);
+    learn.arg("learn");
+    for s in ["straight", "left", "right", "slow", "fast"] {
+        learn.arg("--style").arg(format!("{s}={}", dir.path().join(format!("{s}.csv")).display()));
+    }
+    let model = dir.path().join("walk.toml");
+    learn.args(["--sources", "4", "--rate", "125", "--seed", "1", "-o"]).arg(&model);
+    ok(&mut learn);
+    let a = SynergyModel::load(&model).unwrap();
+    let b = SynergyModel::load(&root().join("config/models/op3-walk.toml")).unwrap();
+    assert_eq!(a.channels, b.channels);
+    assert_eq!(a.styles.len(), b.styles.len());
+    let close = |x: &[f64], y: &[f64], what: &str| {
+        assert_eq!(x.len(), y.len(), "{what}");
+        for (p, q) in x.iter().zip(y) {
+            assert!((p - q).abs() < 1e-6, "{what}: {p} vs {q}");
+        }
+    };
+    for (sa, sb) in a.styles.iter().zip(&b.styles) {
+        assert_eq!(sa.name, sb.name);
+        assert!((sa.period_s - sb.period_s).abs() < 1e-9);
+        close(&sa.means, &sb.means, &format!("{} means", sa.name));
+        close(&sa.weights.concat(), &sb.weights.concat(), &format!("{} weights", sa.name));
+    }
+    assert!((a.quality - b.quality).abs() < 1e-9);
+}

@@ -1,0 +1,158 @@
+//! Issue #6 targets on short runs (the full 60 s / 20-seed sweep is `synergait sweep`, see the
+//! README): the shipped walking gait, learned from the pattern demonstrations and run by the CPG,
+//! walks straight, turns by morphing toward the curved styles, changes speed by morphing, and the
+//! same controller walks the Menagerie OP3. The shipped model is reproduced by its recipe.
+
+use std::path::{Path, PathBuf};
+
+use synergait::cli::sim::{simulate, SimArgs};
+use synergait::control::RunSummary;
+
+fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..")
+}
+
+/// `config/control/<name>` with `extra` appended (and `edits` applied), paths made absolute,
+/// in a temp file.
+fn config(name: &str, edits: &[(&str, &str)], extra: &str) -> tempfile::NamedTempFile {
+    let dir = root().join("config/control");
+    let mut text = std::fs::read_to_string(dir.join(name)).unwrap();
+    for (from, to) in edits {
+        assert!(text.contains(from), "{from}");
+        text = text.replace(from, to);
+    }
+    text = text.replace("\"../", &format!("\"{}/../", dir.display()));
+    text.push_str(extra);
+    let mut f = tempfile::Builder::new().suffix(".toml").tempfile().unwrap();
+    std::io::Write::write_all(&mut f, text.as_bytes()).unwrap();
+    f
+}
+
+fn run(cfg: &Path, duration: f64, seed: u64) -> RunSummary {
+    simulate(&SimArgs { config: Some(cfg.to_path_buf()), duration, seed, ..SimArgs::default() }).unwrap()
+}
+
+fn shared_available(test: &str) -> bool {
+    let p = root().join("../shared/data/robots/robotis_op3/scene_lite.xml");
+    if !p.exists() {
+        println!("SKIP {test}: {} is missing (../shared must sit beside the checkout)", p.display());
+    }
+    p.exists()
+}
+
+/// Straight-walk targets: no fall, mean speed >= 0.15 m/s, lateral drift < 10 % of distance.
+fn assert_walks_straight(s: &RunSummary, what: &str) {
+    let r = &s.robots[0];
+    let o = &r.odometry;
+    assert!(r.fall_tick.is_none(), "{what}: fell\n{s}");
+    assert!(o.mean_speed_mps >= 0.15, "{what}: mean speed {:.3} m/s\n{s}", o.mean_speed_mps);
+    assert!(o.lateral_drift_m.abs() < 0.1 * o.distance_m, "{what}: drift {:.3} m over {:.3} m\n{s}", o.lateral_drift_m, o.distance_m);
+}
+
+#[test]
+fn the_project_op3_walks_straight() {
+    let cfg = config("default.toml", &[], "");
+    for seed in 1..=3 {
+        let s = run(cfg.path(), 20.0, seed);
+        assert_walks_straight(&s, &format!("seed {seed}"));
+        assert!(s.robots[0].odometry.distance_m > 2.5, "{s}");
+    }
+}
+
+#[test]
+fn the_menagerie_op3_walks_straight_with_the_same_controller() {
+    if !shared_available("the_menagerie_op3_walks_straight_with_the_same_controller") {
+        return;
+    }
+    let cfg = config("menagerie.toml", &[], "");
+    for seed in 1..=3 {
+        assert_walks_straight(&run(cfg.path(), 20.0, seed), &format!("Menagerie seed {seed}"));
+    }
+}
+
+#[test]
+fn walks_under_random_friction_and_joint_offsets() {
+    let cfg = config("default.toml", &[], "");
+    for (seed, mu) in [(11, 0.6), (12, 0.9), (13, 1.2)] {
+        let s = simulate(&SimArgs { config: Some(cfg.path().to_path_buf()), duration: 20.0, seed, friction: Some(mu), joint_noise: 0.05, ..SimArgs::default() }).unwrap();
+        assert_walks_straight(&s, &format!("seed {seed}, friction {mu}"));
+    }
+}
+
+#[test]
+fn heading_hold_keeps_the_walk_straight_where_open_loop_drifts() {
+    // Floor friction override (the floor's contact parameters win): the open-loop gait yaws.
+    let on = config("default.toml", &[], "");
+    let off = config("default.toml", &[("[behaviour.heading]\nenabled = true", "[behaviour.heading]\nenabled = false")], "");
+    let args = |c: &Path| SimArgs { config: Some(c.to_path_buf()), duration: 40.0, seed: 5, friction: Some(1.0), ..SimArgs::default() };
+    let (a, b) = (simulate(&args(on.path())).unwrap(), simulate(&args(off.path())).unwrap());
+    let (ha, hb) = (a.robots[0].odometry.heading_change_deg.abs(), b.robots[0].odometry.heading_change_deg.abs());
+    assert!(ha < 5.0, "heading hold: {ha:.1} deg\n{a}");
+    assert!(hb > 2.0 * ha, "open loop drifts more: {hb:.1} vs {ha:.1} deg");
+}
+
+#[test]
+fn a_sideways_push_mid_walk_is_survived() {
+    let cfg = config("default.toml", &[], "");
+    for (at, dir) in [(10.0, "left"), (10.15, "right"), (10.3, "left")] {
+        let s = simulate(&SimArgs {
+            config: Some(cfg.path().to_path_buf()),
+            duration: 14.0,
+            push_at: Some(at),
+            push_ns: 0.5,
+            push_dir: dir.parse().unwrap(),
+            ..SimArgs::default()
+        })
+        .unwrap();
+        assert!(s.robots[0].fall_tick.is_none(), "push at {at} s to the {dir}: fell\n{s}");
+    }
+}
+
+#[test]
+fn morphing_to_the_curved_style_turns_more_than_ninety_degrees_in_twenty_seconds() {
+    // Heading dynamics off: the schedule alone morphs to the left-turning style at 4 s.
+    let cfg = config("default.toml", &[("[behaviour.heading]\nenabled = true", "[behaviour.heading]\nenabled = false")], "\n[[schedule]]\nat_s = 4.0\nstyle = \"left\"\n");
+    let s = run(cfg.path(), 24.0, 1);
+    let o = &s.robots[0].odometry;
+    assert!(s.robots[0].fall_tick.is_none(), "{s}");
+    assert!(o.heading_change_deg >= 90.0, "{s}");
+    assert!(o.turning_radius_m.is_finite() && o.turning_radius_m < 1.0, "turning radius {:.3} m", o.turning_radius_m);
+    let cfg = config("default.toml", &[("[behaviour.heading]\nenabled = true", "[behaviour.heading]\nenabled = false")], "\n[[schedule]]\nat_s = 4.0\nstyle = \"right\"\n");
+    let s = run(cfg.path(), 24.0, 1);
+    assert!(s.robots[0].fall_tick.is_none() && s.robots[0].odometry.heading_change_deg <= -90.0, "{s}");
+}
+
+#[test]
+fn the_heading_dynamics_turns_to_a_goal_and_holds_it() {
+    let cfg = config("default.toml", &[], "\n[[schedule]]\nat_s = 5.0\nheading_deg = 90.0\n");
+    let s = run(cfg.path(), 20.0, 2);
+    let o = &s.robots[0].odometry;
+    assert!(s.robots[0].fall_tick.is_none(), "{s}");
+    assert!((o.heading_change_deg - 90.0).abs() < 10.0, "{s}");
+}
+
+#[test]
+fn slow_and_fast_morphs_change_speed_without_a_fall() {
+    let speed = |style: &str| {
+        let cfg = config("default.toml", &[], &format!("\n[[schedule]]\nat_s = 3.0\nstyle = \"{style}\"\n"));
+        let s = run(cfg.path(), 16.0, 1);
+        assert!(s.robots[0].fall_tick.is_none(), "{style}: {s}");
+        s.robots[0].odometry.mean_speed_mps
+    };
+    let (slow, fast) = (speed("slow"), speed("fast"));
+    assert!(fast > 1.5 * slow, "fast {fast:.3} m/s vs slow {slow:.3} m/s");
+    // Back and forth during one walk.
+    let cfg = config("default.toml", &[], "\n[[schedule]]\nat_s = 6.0\nstyle = \"fast\"\n[[schedule]]\nat_s = 10.0\nstyle = \"slow\"\n[[schedule]]\nat_s = 14.0\nstyle = \"fast\"\n");
+    let s = run(cfg.path(), 20.0, 3);
+    assert!(s.robots[0].fall_tick.is_none(), "{s}");
+}
+
+#[test]
+fn schedule_errors_name_the_key() {
+    let cfg = config("default.toml", &[], "\n[[schedule]]\nat_s = 3.0\nstyle = \"moonwalk\"\n");
+    let e = simulate(&SimArgs { config: Some(cfg.path().to_path_buf()), duration: 0.1, ..SimArgs::default() }).unwrap_err().to_string();
+    assert!(e.contains("schedule[0].style") && e.contains("moonwalk"), "{e}");
+    let cfg = config("default.toml", &[("gain = 0.5               # fraction", "gain = 2.5               # fraction")], "");
+    let e = synergait::control::ControlConfig::load(cfg.path()).unwrap_err().to_string();
+    assert!(e.contains("feedback.phase_reset.gain"), "{e}");
+}
