@@ -156,3 +156,15 @@ fn schedule_errors_name_the_key() {
     let e = synergait::control::ControlConfig::load(cfg.path()).unwrap_err().to_string();
     assert!(e.contains("feedback.phase_reset.gain"), "{e}");
 }
+
+#[test]
+fn phase_resetting_entrains_the_oscillators_without_breaking_the_walk() {
+    let on = config("default.toml", &[("[feedback.phase_reset]   # oscillator phase pulled to the calibrated touch-down phase at each touch-down\nenabled = false", "[feedback.phase_reset]\nenabled = true")], "");
+    let s = run(on.path(), 20.0, 1);
+    assert_walks_straight(&s, "phase reset on");
+    // Calibration 3 s after the fade (4 s), then one reset per touch-down: ~2 per 0.6 s cycle.
+    let n = s.robots[0].phase_resets;
+    assert!((30..=60).contains(&n), "{n} resets in 13 s\n{s}");
+    let off = run(&root().join("config/control/default.toml"), 20.0, 1);
+    assert_eq!(off.robots[0].phase_resets, 0);
+}

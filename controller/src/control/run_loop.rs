@@ -158,6 +158,8 @@ pub struct RobotSummary {
     pub clamped: u64,
     /// Targets speed-limited.
     pub rate_limited: u64,
+    /// Oscillator phase resets by foot contact (`feedback.phase_reset`).
+    pub phase_resets: u64,
     /// Ground-truth odometry up to the end or the fall (see [`super::odometry`]; all NaN
     /// without ground truth, e.g. on hardware).
     pub odometry: OdometrySummary,
@@ -606,6 +608,7 @@ pub fn run_watched(
         robots[r].final_tilt_rad = senses[r].tilt().unwrap_or(f64::NAN);
         robots[r].final_height_m = senses[r].base.map_or(f64::NAN, |b| b.height());
         robots[r].odometry = odometry[r].summary();
+        robots[r].phase_resets = feedback[r].resets();
     }
     if let Some(t) = telemetry {
         t.flush().map_err(ControlError::Telemetry)?;
