@@ -24,7 +24,9 @@ pub const DEFAULT_PUSH_WINDOW_S: f64 = 0.1;
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum PerturbError {
     /// A push direction that is not `left`, `right` or `x,y`.
-    #[error("push direction '{0}': expected left, right, or a world-frame direction x,y (e.g. 0,1)")]
+    #[error(
+        "push direction '{0}': expected left, right, or a world-frame direction x,y (e.g. 0,1)"
+    )]
     Direction(String),
     /// A numeric setting out of its range.
     #[error("{name}: expected {expected}, found {value}")]
@@ -82,7 +84,9 @@ impl FromStr for PushDirection {
         }
         let bad = || PerturbError::Direction(s.to_string());
         let mut it = t.split(',').map(|x| x.trim().parse::<f64>());
-        let (Some(Ok(x)), Some(Ok(y)), None) = (it.next(), it.next(), it.next()) else { return Err(bad()) };
+        let (Some(Ok(x)), Some(Ok(y)), None) = (it.next(), it.next(), it.next()) else {
+            return Err(bad());
+        };
         let n = x.hypot(y);
         if !(n.is_finite() && n > 0.0) {
             return Err(bad());
@@ -109,18 +113,49 @@ pub struct Push {
 impl Push {
     /// A push of `impulse_ns` N·s toward `direction` on robot `robot` at `at_s` s, over
     /// [`DEFAULT_PUSH_WINDOW_S`]. Errors name the bad value.
-    pub fn new(robot: usize, at_s: f64, impulse_ns: f64, direction: PushDirection) -> Result<Self, PerturbError> {
-        let p = Self { robot, at_s, impulse_ns, direction, window_s: DEFAULT_PUSH_WINDOW_S };
+    pub fn new(
+        robot: usize,
+        at_s: f64,
+        impulse_ns: f64,
+        direction: PushDirection,
+    ) -> Result<Self, PerturbError> {
+        let p = Self {
+            robot,
+            at_s,
+            impulse_ns,
+            direction,
+            window_s: DEFAULT_PUSH_WINDOW_S,
+        };
         p.validate()?;
         Ok(p)
     }
 
     /// Checks the numbers: time ≥ 0, impulse ≥ 0, window > 0, all finite.
     pub fn validate(&self) -> Result<(), PerturbError> {
-        let range = |name, expected, value: f64, ok: bool| if ok && value.is_finite() { Ok(()) } else { Err(PerturbError::Range { name, expected, value }) };
+        let range = |name, expected, value: f64, ok: bool| {
+            if ok && value.is_finite() {
+                Ok(())
+            } else {
+                Err(PerturbError::Range {
+                    name,
+                    expected,
+                    value,
+                })
+            }
+        };
         range("push time", "seconds >= 0", self.at_s, self.at_s >= 0.0)?;
-        range("push impulse", "N·s >= 0", self.impulse_ns, self.impulse_ns >= 0.0)?;
-        range("push window", "seconds > 0", self.window_s, self.window_s > 0.0)?;
+        range(
+            "push impulse",
+            "N·s >= 0",
+            self.impulse_ns,
+            self.impulse_ns >= 0.0,
+        )?;
+        range(
+            "push window",
+            "seconds > 0",
+            self.window_s,
+            self.window_s > 0.0,
+        )?;
         Ok(())
     }
 
@@ -152,7 +187,11 @@ impl Pushes {
             p.validate()?;
         }
         let n = pushes.len();
-        Ok(Self { pushes, resolved: vec![None; n], active: Vec::new() })
+        Ok(Self {
+            pushes,
+            resolved: vec![None; n],
+            active: Vec::new(),
+        })
     }
 
     /// No pushes.
@@ -194,7 +233,11 @@ impl Pushes {
                     PushDirection::World(d) => d,
                     side => {
                         let yaw = world.base_state(r).map(|b| yaw_of(&b.quat)).unwrap_or(0.0);
-                        let s = if side == PushDirection::Left { 1.0 } else { -1.0 };
+                        let s = if side == PushDirection::Left {
+                            1.0
+                        } else {
+                            -1.0
+                        };
                         [-s * yaw.sin(), s * yaw.cos()]
                     }
                 });
@@ -203,13 +246,18 @@ impl Pushes {
                 any = true;
             }
             if any || self.active[r] {
-                world.set_base_force(r, f).map_err(|_| PerturbError::NoSuchRobot { index: r, count: n })?;
+                world
+                    .set_base_force(r, f)
+                    .map_err(|_| PerturbError::NoSuchRobot { index: r, count: n })?;
                 self.active[r] = any;
             }
         }
         for p in &self.pushes {
             if p.robot >= n {
-                return Err(PerturbError::NoSuchRobot { index: p.robot, count: n });
+                return Err(PerturbError::NoSuchRobot {
+                    index: p.robot,
+                    count: n,
+                });
             }
         }
         Ok(())
@@ -236,10 +284,16 @@ fn splitmix(state: &mut u64) -> f64 {
 /// offsets, on every platform). `amplitude` must be finite and ≥ 0.
 pub fn joint_offsets(seed: u64, n: usize, amplitude: f64) -> Result<Vec<f64>, PerturbError> {
     if !(amplitude.is_finite() && amplitude >= 0.0) {
-        return Err(PerturbError::Range { name: "joint noise", expected: "radians >= 0", value: amplitude });
+        return Err(PerturbError::Range {
+            name: "joint noise",
+            expected: "radians >= 0",
+            value: amplitude,
+        });
     }
     let mut s = seed ^ 0x4A01_7E5E;
-    Ok((0..n).map(|_| amplitude * (2.0 * splitmix(&mut s) - 1.0)).collect())
+    Ok((0..n)
+        .map(|_| amplitude * (2.0 * splitmix(&mut s) - 1.0))
+        .collect())
 }
 
 /// A uniform number in `[lo, hi]` from `seed` (e.g. a trial's floor friction).

@@ -400,7 +400,23 @@ pub fn write_summary(log: &Path, s: &control::RunSummary) -> anyhow::Result<()> 
 
 /// Run `synergait sim`.
 pub fn run(a: SimArgs) -> anyhow::Result<()> {
-    let s = simulate(&a)?;
+    // --plot reads the telemetry: without --log it goes to a temporary file, removed after.
+    let temp = match (&a.plot, &a.log) {
+        (Some(_), None) => Some(std::env::temp_dir().join(format!("synergait-plot-{}.csv", std::process::id()))),
+        _ => None,
+    };
+    let s = simulate(&SimArgs { log: a.log.clone().or_else(|| temp.clone()), ..a.clone() });
+    let drawn = match (&s, &a.plot, a.log.as_ref().or(temp.as_ref())) {
+        (Ok(_), Some(svg), Some(csv)) => Some(plot_walk(csv, svg)),
+        _ => None,
+    };
+    if let Some(t) = &temp {
+        let _ = std::fs::remove_file(t);
+    }
+    let s = s?;
+    if let Some(d) = drawn {
+        d?;
+    }
     if a.json {
         if let Some(p) = &a.log {
             let sp = summary_path(p);
@@ -414,6 +430,15 @@ pub fn run(a: SimArgs) -> anyhow::Result<()> {
     if let Some(p) = &a.log {
         write_summary(p, &s)?;
     }
+    Ok(())
+}
+
+/// Draws robot 0's speed, tilt and gait diagram from the telemetry `csv` into `svg`.
+pub fn plot_walk(csv: &Path, svg: &Path) -> anyhow::Result<()> {
+    let tr = crate::plot::gait::GaitTrace::read(csv, 0)?;
+    let title = format!("synergait sim: robot 0, {:.0} s", tr.t.last().copied().unwrap_or(0.0));
+    crate::plot::gait::draw_gait(svg, &title, &tr).with_context(|| format!("--plot {}", svg.display()))?;
+    eprintln!("plot {}", svg.display());
     Ok(())
 }
 

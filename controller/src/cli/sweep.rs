@@ -23,7 +23,9 @@ use super::sim::{simulate, SimArgs};
 
 /// Arguments of `synergait sweep`.
 #[derive(Debug, Clone, clap::Args)]
-#[command(after_help = "Examples:\n  synergait sweep\n  synergait sweep --trials 4 --push-trials 2 --duration 10 --json\n\nTargets (issue #6): >= 19 of 20 walk trials walk 60 s; >= 80 % of the push trials survive.")]
+#[command(
+    after_help = "Examples:\n  synergait sweep\n  synergait sweep --trials 4 --push-trials 2 --duration 10 --json\n\nTargets (issue #6): >= 19 of 20 walk trials walk 60 s; >= 80 % of the push trials survive."
+)]
 pub struct SweepArgs {
     /// Control config [default: config/control/default.toml].
     #[arg(long, value_name = "TOML")]
@@ -136,24 +138,57 @@ pub struct SweepReport {
 }
 
 fn check(a: &SweepArgs) -> anyhow::Result<f64> {
-    anyhow::ensure!(a.duration.is_finite() && a.duration > 0.0, "--duration: expected seconds > 0, found {}", a.duration);
-    anyhow::ensure!(a.trials + a.push_trials > 0, "--trials/--push-trials: expected at least one trial, found 0 and 0");
+    anyhow::ensure!(
+        a.duration.is_finite() && a.duration > 0.0,
+        "--duration: expected seconds > 0, found {}",
+        a.duration
+    );
+    anyhow::ensure!(
+        a.trials + a.push_trials > 0,
+        "--trials/--push-trials: expected at least one trial, found 0 and 0"
+    );
     let f_ok = |f: f64| f.is_finite() && f > 0.0;
-    anyhow::ensure!(f_ok(a.friction_min), "--friction-min: expected a friction coefficient > 0, found {}", a.friction_min);
-    anyhow::ensure!(f_ok(a.friction_max) && a.friction_max >= a.friction_min, "--friction-max: expected a coefficient >= --friction-min ({}), found {}", a.friction_min, a.friction_max);
-    anyhow::ensure!(a.joint_noise.is_finite() && (0.0..=0.5).contains(&a.joint_noise), "--joint-noise: expected radians in [0, 0.5], found {}", a.joint_noise);
-    anyhow::ensure!(a.push_ns.is_finite() && a.push_ns >= 0.0, "--push-ns: expected an impulse in N·s >= 0, found {}", a.push_ns);
+    anyhow::ensure!(
+        f_ok(a.friction_min),
+        "--friction-min: expected a friction coefficient > 0, found {}",
+        a.friction_min
+    );
+    anyhow::ensure!(
+        f_ok(a.friction_max) && a.friction_max >= a.friction_min,
+        "--friction-max: expected a coefficient >= --friction-min ({}), found {}",
+        a.friction_min,
+        a.friction_max
+    );
+    anyhow::ensure!(
+        a.joint_noise.is_finite() && (0.0..=0.5).contains(&a.joint_noise),
+        "--joint-noise: expected radians in [0, 0.5], found {}",
+        a.joint_noise
+    );
+    anyhow::ensure!(
+        a.push_ns.is_finite() && a.push_ns >= 0.0,
+        "--push-ns: expected an impulse in N·s >= 0, found {}",
+        a.push_ns
+    );
     if let Some(t) = a.threads {
         anyhow::ensure!(t >= 1, "--threads: expected at least 1, found 0");
     }
     let at = a.push_at.unwrap_or(0.5 * a.duration);
-    anyhow::ensure!(at.is_finite() && at >= 0.0 && at < a.duration, "--push-at: expected seconds in [0, --duration = {}), found {at}", a.duration);
+    anyhow::ensure!(
+        at.is_finite() && at >= 0.0 && at < a.duration,
+        "--push-at: expected seconds in [0, --duration = {}), found {at}",
+        a.duration
+    );
     Ok(at)
 }
 
 /// The trials' simulation arguments, walk trials first.
 fn plan(a: &SweepArgs, push_at: f64) -> Vec<(Trial, SimArgs)> {
-    let base = SimArgs { config: a.config.clone(), model: a.model.clone(), duration: a.duration, ..SimArgs::default() };
+    let base = SimArgs {
+        config: a.config.clone(),
+        model: a.model.clone(),
+        duration: a.duration,
+        ..SimArgs::default()
+    };
     let blank = |kind, seed| Trial {
         kind,
         seed,
@@ -171,14 +206,42 @@ fn plan(a: &SweepArgs, push_at: f64) -> Vec<(Trial, SimArgs)> {
     for i in 0..a.trials {
         let seed = a.seed + i as u64;
         let mu = uniform(seed, a.friction_min, a.friction_max);
-        let t = Trial { friction: Some(mu), joint_noise_rad: a.joint_noise, ..blank("walk", seed) };
-        v.push((t, SimArgs { seed, friction: Some(mu), joint_noise: a.joint_noise, ..base.clone() }));
+        let t = Trial {
+            friction: Some(mu),
+            joint_noise_rad: a.joint_noise,
+            ..blank("walk", seed)
+        };
+        v.push((
+            t,
+            SimArgs {
+                seed,
+                friction: Some(mu),
+                joint_noise: a.joint_noise,
+                ..base.clone()
+            },
+        ));
     }
     for i in 0..a.push_trials {
         let seed = a.seed + 1000 + i as u64;
-        let (dir, name) = if i % 2 == 0 { (PushDirection::Left, "left") } else { (PushDirection::Right, "right") };
-        let t = Trial { push: Some(name), ..blank("push", seed) };
-        v.push((t, SimArgs { seed, push_at: Some(push_at), push_ns: a.push_ns, push_dir: dir, ..base.clone() }));
+        let (dir, name) = if i % 2 == 0 {
+            (PushDirection::Left, "left")
+        } else {
+            (PushDirection::Right, "right")
+        };
+        let t = Trial {
+            push: Some(name),
+            ..blank("push", seed)
+        };
+        v.push((
+            t,
+            SimArgs {
+                seed,
+                push_at: Some(push_at),
+                push_ns: a.push_ns,
+                push_dir: dir,
+                ..base.clone()
+            },
+        ));
     }
     v
 }
@@ -187,40 +250,54 @@ fn plan(a: &SweepArgs, push_at: f64) -> Vec<(Trial, SimArgs)> {
 pub fn sweep(a: &SweepArgs) -> anyhow::Result<SweepReport> {
     let push_at = check(a)?;
     let jobs = plan(a, push_at);
-    let threads = a.threads.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get())).min(jobs.len()).max(1);
+    let threads = a
+        .threads
+        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
+        .min(jobs.len())
+        .max(1);
     let next = AtomicUsize::new(0);
-    let results: Mutex<Vec<Option<anyhow::Result<Trial>>>> = Mutex::new((0..jobs.len()).map(|_| None).collect());
+    let results: Mutex<Vec<Option<anyhow::Result<Trial>>>> =
+        Mutex::new((0..jobs.len()).map(|_| None).collect());
     std::thread::scope(|s| {
         for _ in 0..threads {
             s.spawn(|| loop {
                 let i = next.fetch_add(1, Ordering::SeqCst);
                 let Some((t, args)) = jobs.get(i) else { break };
-                let r = simulate(args).with_context(|| format!("{} trial seed {}", t.kind, t.seed)).map(|s| {
-                    let r = s.robots.first().copied().unwrap_or_default();
-                    let o = r.odometry;
-                    Trial {
-                        survived: r.fall_tick.is_none() && s.ended_by == "duration",
-                        distance_m: o.distance_m,
-                        mean_speed_mps: o.mean_speed_mps,
-                        lateral_drift_m: o.lateral_drift_m,
-                        heading_change_deg: o.heading_change_deg,
-                        fall_time_s: r.fall_tick.map(|k| k as f64 * s.dt_s),
-                        ..t.clone()
-                    }
-                });
+                let r = simulate(args)
+                    .with_context(|| format!("{} trial seed {}", t.kind, t.seed))
+                    .map(|s| {
+                        let r = s.robots.first().copied().unwrap_or_default();
+                        let o = r.odometry;
+                        Trial {
+                            survived: r.fall_tick.is_none() && s.ended_by == "duration",
+                            distance_m: o.distance_m,
+                            mean_speed_mps: o.mean_speed_mps,
+                            lateral_drift_m: o.lateral_drift_m,
+                            heading_change_deg: o.heading_change_deg,
+                            fall_time_s: r.fall_tick.map(|k| k as f64 * s.dt_s),
+                            ..t.clone()
+                        }
+                    });
                 if let Ok(mut g) = results.lock() {
                     g[i] = Some(r);
                 }
             });
         }
     });
-    let results = results.into_inner().map_err(|_| anyhow::anyhow!("a sweep worker panicked"))?;
+    let results = results
+        .into_inner()
+        .map_err(|_| anyhow::anyhow!("a sweep worker panicked"))?;
     let mut trials = Vec::with_capacity(results.len());
     for r in results {
         trials.push(r.ok_or_else(|| anyhow::anyhow!("a sweep trial did not run"))??);
     }
     let count = |kind: &str| trials.iter().filter(|t| t.kind == kind).count();
-    let ok = |kind: &str| trials.iter().filter(|t| t.kind == kind && t.survived).count();
+    let ok = |kind: &str| {
+        trials
+            .iter()
+            .filter(|t| t.kind == kind && t.survived)
+            .count()
+    };
     Ok(SweepReport {
         duration_s: a.duration,
         push_ns: a.push_ns,
@@ -240,7 +317,21 @@ fn opt(x: Option<f64>, prec: usize) -> String {
 impl std::fmt::Display for SweepReport {
     /// The table and the totals.
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        writeln!(f, "{:<5} {:>5} {:>8} {:>9} {:>5} {:>8} {:>10} {:>9} {:>8} {:>8} {:>7}", "kind", "seed", "friction", "noise_rad", "push", "survived", "distance_m", "speed_mps", "drift_m", "turn_deg", "fall_s")?;
+        writeln!(
+            f,
+            "{:<5} {:>5} {:>8} {:>9} {:>5} {:>8} {:>10} {:>9} {:>8} {:>8} {:>7}",
+            "kind",
+            "seed",
+            "friction",
+            "noise_rad",
+            "push",
+            "survived",
+            "distance_m",
+            "speed_mps",
+            "drift_m",
+            "turn_deg",
+            "fall_s"
+        )?;
         for t in &self.trials {
             writeln!(
                 f,
@@ -259,10 +350,18 @@ impl std::fmt::Display for SweepReport {
             )?;
         }
         if self.walk_trials > 0 {
-            writeln!(f, "walked {}/{} ({} s without a fall)", self.walked, self.walk_trials, self.duration_s)?;
+            writeln!(
+                f,
+                "walked {}/{} ({} s without a fall)",
+                self.walked, self.walk_trials, self.duration_s
+            )?;
         }
         if self.push_trials > 0 {
-            writeln!(f, "pushes survived {}/{} ({} N·s at {} s)", self.pushes_survived, self.push_trials, self.push_ns, self.push_at_s)?;
+            writeln!(
+                f,
+                "pushes survived {}/{} ({} N·s at {} s)",
+                self.pushes_survived, self.push_trials, self.push_ns, self.push_at_s
+            )?;
         }
         Ok(())
     }

@@ -230,10 +230,15 @@ impl Odometry {
         // [sxx sxy sx][D]   [-sxz]
         // [sxy syy sy][E] = [-syz]
         // [sx  sy  n ][F]   [-sz ]
-        let a = [[self.sxx, self.sxy, self.sx], [self.sxy, self.syy, self.sy], [self.sx, self.sy, nn]];
+        let a = [
+            [self.sxx, self.sxy, self.sx],
+            [self.sxy, self.syy, self.sy],
+            [self.sx, self.sy, nn],
+        ];
         let b = [-self.sxz, -self.syz, -self.sz];
         let det3 = |m: &[[f64; 3]; 3]| {
-            m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1]) - m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0])
+            m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1])
+                - m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0])
                 + m[0][2] * (m[1][0] * m[2][1] - m[1][1] * m[2][0])
         };
         let det = det3(&a);
@@ -285,7 +290,8 @@ impl Odometry {
         let d = [self.p_last[0] - self.p0[0], self.p_last[1] - self.p0[1]];
         let distance = d[0] * self.u[0] + d[1] * self.u[1];
         let lateral = d[0] * self.n[0] + d[1] * self.n[1];
-        let path = self.path + (self.p_last[0] - self.path_p[0]).hypot(self.p_last[1] - self.path_p[1]);
+        let path =
+            self.path + (self.p_last[0] - self.path_p[0]).hypot(self.p_last[1] - self.path_p[1]);
         let duration = self.t_last - self.t0;
         let (sp, st) = match self.speed_p {
             Some(sp) if self.t_last > self.speed_t => (sp, self.speed_t),
@@ -306,7 +312,11 @@ impl Odometry {
             path_length_m: path,
             lateral_drift_m: lateral,
             max_lateral_m: self.max_lateral,
-            drift_ratio: if distance != 0.0 { lateral.abs() / distance.abs() } else { nan },
+            drift_ratio: if distance != 0.0 {
+                lateral.abs() / distance.abs()
+            } else {
+                nan
+            },
             heading_change_deg: turn.to_degrees(),
             mean_speed_mps: if window > 0.0 { fwd / window } else { nan },
             speed_window_s: window,

@@ -1,2 +1,3 @@
 //! Figures.
 pub mod fig1;
+pub mod gait;
