@@ -1113,3 +1113,38 @@ fn shipped_human_model_walks_in_sim() {
     );
     assert!(r.max_tilt_rad < 0.3, "max tilt {:.3} rad", r.max_tilt_rad);
 }
+
+#[test]
+fn shipped_human_model_matches_code_and_config() {
+    // The shipped model records the SHA-256 of each retargeted CSV it was learned from: the
+    // current code and config/retarget/op3.toml must reproduce them byte for byte (else rerun
+    // scripts/make-human-model.sh).
+    let Some(dir) = mocap() else { return };
+    use sha2::{Digest, Sha256};
+    let cfg = op3_config();
+    let opts = AnatomyOptions::default();
+    let normal = anatomical_angles_file(&dir.join("bandai_dataset-1_walk_normal_001.bvh"), &opts)
+        .unwrap()
+        .means();
+    let model =
+        synergait::synergy::model::SynergyModel::load(&root().join("config/models/op3-human.toml"))
+            .unwrap();
+    assert_eq!(model.inputs.len(), 4);
+    for input in &model.inputs {
+        let style = input
+            .path
+            .trim_start_matches("out/human/")
+            .trim_end_matches(".csv");
+        let a = anatomical_angles_file(
+            &dir.join(format!("bandai_dataset-1_walk_{style}_001.bvh")),
+            &opts,
+        )
+        .unwrap();
+        let csv = retarget(&a, &cfg, Some(&normal)).to_csv();
+        let hash: String = Sha256::digest(csv.as_bytes())
+            .iter()
+            .map(|b| format!("{b:02x}"))
+            .collect();
+        assert_eq!(hash, input.sha256, "{style}: the retargeted CSV differs from the one the shipped model was learned from; rerun scripts/make-human-model.sh");
+    }
+}

@@ -744,7 +744,7 @@ impl RobotMotion {
 
 /// Map anatomical angles onto the robot (see the module docs). `means`: the per-angle means to
 /// take deviations from ([`AnatomicalAngles::means`] of this clip or of a reference clip), in
-/// [`ANGLE_NAMES`] order; `None` = this clip's.
+/// [`ANGLE_NAMES`] order; `None` (or a slice of another length) = this clip's.
 pub fn retarget(
     angles: &AnatomicalAngles,
     cfg: &RetargetConfig,
