@@ -258,3 +258,20 @@ fn sim_help_shows_the_new_flags_and_the_60_s_default() {
     assert!(help.contains("--json"), "{help}");
     assert!(help.contains("[default: 60]"), "{help}");
 }
+
+#[test]
+fn the_circle_fit_leaves_out_the_standing_start() {
+    // 4 s standing at the start point (ramp + fade), then a left circle of radius 2 m at 0.2 m/s.
+    let (rad, w) = (2.0f64, 0.1f64);
+    let mut o = Odometry::new(4.0);
+    for k in 0..=3000 {
+        let t = k as f64 * DT;
+        let a = w * (t - 4.0).max(0.0);
+        o.update(t, &base(rad * a.sin(), rad - rad * a.cos(), a));
+    }
+    let r = o.summary();
+    close(r.heading_change_deg, (w * 20.0).to_degrees(), 1e-9, "heading change");
+    close(r.turning_radius_m, rad, 1e-9, "circle fit radius");
+    // The window opens at the first sample at or after 4 s (within one 8 ms tick of it).
+    close(r.mean_speed_mps, rad * (w * 20.0).sin() / 20.0, 1e-3, "forward speed over the walking part");
+}

@@ -21,7 +21,8 @@
 //!   sample, over that time. If the run ended before `speed_from_s`, over the whole run instead
 //!   (`speed_window_s` says which time it covers).
 //! - **turning radius**: a least-squares circle fit (Kåsa: minimises `Σ (x² + y² + Dx + Ey +
-//!   F)²`, running sums only) through every sample, when the heading changed by at least
+//!   F)²`, running sums only) through the samples from `speed_from_s` on (the standing start
+//!   would weigh one point heavily), when the heading changed by at least
 //!   [`MIN_TURN_DEG`]; NaN otherwise (a straight walk has no radius). Also `path_radius_m` =
 //!   path length / |heading change in rad|, the simpler estimate (inflated by sway).
 //!
@@ -74,7 +75,8 @@ pub struct Odometry {
     path_t: f64,
     speed_t: f64,
     speed_p: Option<[f64; 2]>,
-    // Kåsa circle fit sums, coordinates relative to p0.
+    // Kåsa circle fit sums (samples from `speed_from_s` on), coordinates relative to p0.
+    fit_n: u64,
     sx: f64,
     sy: f64,
     sxx: f64,
@@ -158,6 +160,7 @@ impl Odometry {
             path_t: 0.0,
             speed_t: 0.0,
             speed_p: None,
+            fit_n: 0,
             sx: 0.0,
             sy: 0.0,
             sxx: 0.0,
@@ -209,15 +212,18 @@ impl Odometry {
             self.path_p = p;
             self.path_t = t;
         }
-        let z = d[0] * d[0] + d[1] * d[1];
-        self.sx += d[0];
-        self.sy += d[1];
-        self.sxx += d[0] * d[0];
-        self.syy += d[1] * d[1];
-        self.sxy += d[0] * d[1];
-        self.sxz += d[0] * z;
-        self.syz += d[1] * z;
-        self.sz += z;
+        if self.speed_p.is_some() {
+            self.fit_n += 1;
+            let z = d[0] * d[0] + d[1] * d[1];
+            self.sx += d[0];
+            self.sy += d[1];
+            self.sxx += d[0] * d[0];
+            self.syy += d[1] * d[1];
+            self.sxy += d[0] * d[1];
+            self.sxz += d[0] * z;
+            self.syz += d[1] * z;
+            self.sz += z;
+        }
         self.t_last = t;
         self.p_last = p;
         self.samples += 1;
@@ -225,7 +231,10 @@ impl Odometry {
 
     /// The circle fit's radius, m (NaN if degenerate, e.g. collinear points).
     fn circle_radius(&self) -> f64 {
-        let nn = self.samples as f64;
+        if self.fit_n < 3 {
+            return f64::NAN;
+        }
+        let nn = self.fit_n as f64;
         // Normal equations of min Σ (z + D x + E y + F)²:
         // [sxx sxy sx][D]   [-sxz]
         // [sxy syy sy][E] = [-syz]
