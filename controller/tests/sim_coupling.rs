@@ -111,6 +111,7 @@ fn coupled_robots_from_different_phases_lock() {
         assert!(p.start.iter().all(|x| x.is_finite()) && p.end.iter().all(|x| x.is_finite()), "{:?} {:?}", p.start, p.end);
         assert!(max_abs(&p.end) < 0.1, "seed {seed}: locked (geometric phase): start {:?} end {:?}", p.start, p.end);
         assert!(max_abs(&p.end_time_phase) < 0.1, "seed {seed}: locked (time phase): {:?}", p.end_time_phase);
+        eprintln!("leader 12 1/s, seed {seed}: start {:.3} rad, end {:.4} rad (max |Δφ| to robot 0)", max_abs(&p.start_time_phase), max_abs(&p.end_time_phase));
     }
     // Symmetric coupling locks too (to a common phase).
     let dir = tempfile::tempdir().unwrap();
@@ -118,6 +119,7 @@ fn coupled_robots_from_different_phases_lock() {
     assert_eq!(p.edges, 12);
     assert!(max_abs(&p.start_time_phase) > 0.5, "{:?}", p.start_time_phase);
     assert!(max_abs(&p.end_time_phase) < 0.1, "symmetric, 4 1/s: {:?} (start {:?})", p.end_time_phase, p.start);
+    eprintln!("symmetric 4 1/s, seed 3: start {:.3} rad, end {:.4} rad", max_abs(&p.start_time_phase), max_abs(&p.end_time_phase));
 }
 
 #[test]
@@ -127,6 +129,7 @@ fn uncoupled_robots_keep_their_phase_offsets() {
         let p = run_robots(Some(cpg.clone()), 4, 1, 6.0);
         assert!(max_abs(&p.start_time_phase) > 0.5, "{:?}", p.start_time_phase);
         assert!(max_abs(&p.end_time_phase) > 0.5, "{}: not locked: {:?}", cpg.display(), p.end_time_phase);
+        eprintln!("{}: start {:.3} rad, end {:.3} rad", cpg.file_name().unwrap().to_string_lossy(), max_abs(&p.start_time_phase), max_abs(&p.end_time_phase));
         // Same ω₀ for every robot: the time-phase offsets stay what they were at the start.
         for (a, b) in p.start_time_phase.iter().zip(&p.end_time_phase) {
             assert!(wrap(a - b).abs() < 0.05, "{}: offset drifted: start {:?} end {:?}", cpg.display(), p.start_time_phase, p.end_time_phase);

@@ -1,10 +1,21 @@
 //! MuJoCo's native (passive) viewer on a [`World`] (cargo feature `viewer`): the simulation
 //! keeps stepping on the caller's thread; [`Viewer::sync`] copies the present state into the
-//! viewer and draws one frame (call it once per control tick). Needs a display (`DISPLAY` or
+//! viewer (call it once per control tick) and draws a frame when at least 1/[`MAX_FPS`] s of
+//! wall time has passed since the last one and drawing has used at most [`MAX_BUSY`] of the wall
+//! time so far (drawing waits for the display's refresh and can be slow without a GPU; frames
+//! are dropped rather than slowing a real-time run down). Needs a display (`DISPLAY` or
 //! `WAYLAND_DISPLAY`) with OpenGL; [`Viewer::launch`] checks for one first and says what is
 //! missing instead of failing deep inside the windowing library.
 
+use std::time::{Duration, Instant};
+
 use mujoco_rs::viewer::MjViewer;
+
+/// Most frames drawn per second of wall time.
+pub const MAX_FPS: f64 = 60.0;
+
+/// Largest share of wall time spent drawing (frames are dropped beyond it).
+pub const MAX_BUSY: f64 = 0.25;
 
 use crate::harness::World;
 
@@ -46,6 +57,9 @@ fn chain(e: &dyn std::error::Error) -> String {
 pub struct Viewer {
     inner: MjViewer,
     frames: u64,
+    last: Option<Instant>,
+    start: Instant,
+    busy_s: f64,
 }
 
 impl std::fmt::Debug for Viewer {
@@ -62,7 +76,7 @@ impl Viewer {
             return Err(ViewerError::NoDisplay);
         }
         let inner = MjViewer::launch_passive(world.model(), 0).map_err(|e| ViewerError::Viewer { what: "opening the window", detail: chain(&e) })?;
-        Ok(Viewer { inner, frames: 0 })
+        Ok(Viewer { inner, frames: 0, last: None, start: Instant::now(), busy_s: 0.0 })
     }
 
     /// False once the user has closed the window.
@@ -71,10 +85,19 @@ impl Viewer {
     }
 
     /// Show `world`'s present state: sync the viewer's copy (a perturbation made with the mouse
-    /// is applied to `world`) and draw one frame, processing window events.
+    /// is applied to `world`) and, at most [`MAX_FPS`] times per second and within the
+    /// [`MAX_BUSY`] budget, draw a frame and process window events.
     pub fn sync(&mut self, world: &mut World) -> Result<(), ViewerError> {
         world.sync_viewer(&mut self.inner);
+        let now = Instant::now();
+        let too_soon = self.last.is_some_and(|t| now.duration_since(t) < Duration::from_secs_f64(1.0 / MAX_FPS));
+        let over_budget = self.busy_s > MAX_BUSY * now.duration_since(self.start).as_secs_f64();
+        if self.frames > 0 && (too_soon || over_budget) {
+            return Ok(());
+        }
+        self.last = Some(now);
         self.inner.render().map_err(|e| ViewerError::Viewer { what: "drawing a frame", detail: chain(&e) })?;
+        self.busy_s += now.elapsed().as_secs_f64();
         self.frames += 1;
         Ok(())
     }

@@ -258,6 +258,10 @@ impl Frames {
         if let Some(e) = &self.error {
             anyhow::bail!("{e}");
         }
+        #[cfg(feature = "viewer")]
+        if let Some(v) = &self.view {
+            eprintln!("view: {} frames drawn over {} ticks (at most {} per second)", v.frames(), self.ticks, synergait_sim::viewer::MAX_FPS);
+        }
         if let Some(r) = &self.rec {
             let fps = control_hz / self.every as f64;
             let (w, h) = r.size();
