@@ -168,3 +168,15 @@ fn phase_resetting_entrains_the_oscillators_without_breaking_the_walk() {
     let off = run(&root().join("config/control/default.toml"), 20.0, 1);
     assert_eq!(off.robots[0].phase_resets, 0);
 }
+
+#[test]
+fn the_menagerie_op3_turns_on_the_spot_without_falling() {
+    if !shared_available("the_menagerie_op3_turns_on_the_spot_without_falling") {
+        return;
+    }
+    let cfg = config("menagerie.toml", &[("[behaviour.heading]\nenabled = true", "[behaviour.heading]\nenabled = false")], "\n[[schedule]]\nat_s = 4.0\nstyle = \"left\"\n");
+    for seed in 1..=3 {
+        let s = run(cfg.path(), 24.0, seed);
+        assert!(s.robots[0].fall_tick.is_none() && s.robots[0].odometry.heading_change_deg >= 90.0, "seed {seed}\n{s}");
+    }
+}

@@ -77,11 +77,13 @@ pub struct PostureConfig {
     pub reference_tau_s: f64,
     /// Largest correction per joint, rad.
     pub max_rad: f64,
+    /// Correct a leg only while its foot is on the ground (needs foot contacts).
+    pub stance_only: bool,
 }
 
 impl Default for PostureConfig {
     fn default() -> Self {
-        Self { enabled: false, pitch_hip: 0.3, pitch_ankle: 0.3, roll_hip: 0.3, roll_ankle: 0.3, kd_s: 0.05, reference_tau_s: 2.0, max_rad: 0.2 }
+        Self { enabled: false, pitch_hip: 0.3, pitch_ankle: 0.3, roll_hip: 0.3, roll_ankle: 0.3, kd_s: 0.05, reference_tau_s: 2.0, max_rad: 0.2, stance_only: false }
     }
 }
 
@@ -246,7 +248,9 @@ impl Feedback {
 
     /// Posture feedback: add the corrections to `cmds` (bus order, rad), scaled by `gain` (the
     /// gait's fade-in, 0..1). `dt` is the control period, s.
-    pub fn posture(&mut self, imu: Option<&ImuReading>, dt: f64, gain: f64, cmds: &mut [f64]) {
+    /// With `contacts` (left, right in contact) and `stance_only` set, a leg is corrected only
+    /// while its foot is on the ground.
+    pub fn posture(&mut self, imu: Option<&ImuReading>, contacts: Option<[bool; 2]>, dt: f64, gain: f64, cmds: &mut [f64]) {
         let (Some(j), Some(imu)) = (self.joints, imu) else {
             return;
         };
@@ -268,10 +272,15 @@ impl Feedback {
         let ep = (pitch - rp) + q.kd_s * imu.gyro[1];
         let er = (roll - rr) + q.kd_s * imu.gyro[0];
         let lim = q.max_rad;
+        // Index 0 of each pair is the right leg, 1 the left.
+        let on = match (q.stance_only, contacts) {
+            (true, Some([l, r])) => [r, l],
+            _ => [true, true],
+        };
         let mut add = |set: &[(usize, f64); 2], k: f64, e: f64| {
             let d = (k * e).clamp(-lim, lim) * gain;
-            for &(i, s) in set {
-                if let Some(c) = cmds.get_mut(i) {
+            for (leg, &(i, s)) in set.iter().enumerate() {
+                if let (true, Some(c)) = (on[leg], cmds.get_mut(i)) {
                     *c += s * d;
                 }
             }
@@ -307,11 +316,11 @@ mod tests {
         let mut fb = Feedback::new(&cfg, &names()).unwrap();
         let upright = ImuReading { quat: [1.0, 0.0, 0.0, 0.0], gyro: [0.0; 3], accel: [0.0, 0.0, 9.81] };
         let mut cmds = vec![0.0; 8];
-        fb.posture(Some(&upright), 0.008, 1.0, &mut cmds);
+        fb.posture(Some(&upright), None, 0.008, 1.0, &mut cmds);
         assert!(cmds.iter().all(|c| *c == 0.0), "no error, no correction");
         let h = 0.05f64;
         let lean = ImuReading { quat: [h.cos(), 0.0, h.sin(), 0.0], ..upright };
-        fb.posture(Some(&lean), 0.008, 1.0, &mut cmds);
+        fb.posture(Some(&lean), None, 0.008, 1.0, &mut cmds);
         // Right hip pitch (bus = −p) decreases: less hip flexion; left increases (mirrored).
         assert!(cmds[0] < 0.0 && cmds[1] > 0.0, "{cmds:?}");
         assert!((cmds[0] + cmds[1]).abs() < 1e-12 && (cmds[2] + cmds[3]).abs() < 1e-12);
@@ -325,9 +334,9 @@ mod tests {
         let mut fb = Feedback::new(&cfg, &names()).unwrap();
         let mut cmds = vec![0.0; 8];
         let up = ImuReading { quat: [1.0, 0.0, 0.0, 0.0], gyro: [0.0; 3], accel: [0.0; 3] };
-        fb.posture(Some(&up), 0.008, 1.0, &mut cmds);
+        fb.posture(Some(&up), None, 0.008, 1.0, &mut cmds);
         let h = 0.2f64;
-        fb.posture(Some(&ImuReading { quat: [h.cos(), 0.0, h.sin(), 0.0], ..up }), 0.008, 0.5, &mut cmds);
+        fb.posture(Some(&ImuReading { quat: [h.cos(), 0.0, h.sin(), 0.0], ..up }), None, 0.008, 0.5, &mut cmds);
         assert!((cmds[0].abs() - 0.025).abs() < 1e-12, "clamped to 0.05 then × 0.5: {cmds:?}");
     }
 
@@ -346,5 +355,25 @@ mod tests {
         let (k, r) = c.validate().unwrap_err();
         assert_eq!(k, "feedback.phase_reset.gain");
         assert!(r.contains("1.5"));
+    }
+}
+
+#[cfg(test)]
+mod stance_tests {
+    use super::*;
+
+    #[test]
+    fn stance_only_corrects_the_legs_on_the_ground() {
+        let names: Vec<String> = ["r_hip_pitch", "l_hip_pitch", "r_ank_pitch", "l_ank_pitch", "r_hip_roll", "l_hip_roll", "r_ank_roll", "l_ank_roll"].iter().map(|s| s.to_string()).collect();
+        let cfg = FeedbackConfig { posture: PostureConfig { enabled: true, kd_s: 0.0, stance_only: true, ..Default::default() }, ..Default::default() };
+        let mut fb = Feedback::new(&cfg, &names).unwrap();
+        let up = ImuReading { quat: [1.0, 0.0, 0.0, 0.0], gyro: [0.0; 3], accel: [0.0; 3] };
+        let mut cmds = vec![0.0; 8];
+        fb.posture(Some(&up), Some([true, true]), 0.008, 1.0, &mut cmds);
+        let h = 0.05f64;
+        // Left foot down, right foot in the air: only the left leg's joints move.
+        fb.posture(Some(&ImuReading { quat: [h.cos(), 0.0, h.sin(), 0.0], ..up }), Some([true, false]), 0.008, 1.0, &mut cmds);
+        assert!(cmds[0] == 0.0 && cmds[2] == 0.0, "right leg untouched: {cmds:?}");
+        assert!(cmds[1] != 0.0 && cmds[3] != 0.0, "left leg corrected: {cmds:?}");
     }
 }

@@ -536,7 +536,8 @@ pub fn run_watched(
                     };
                     *c = p.stand[j] + gain * (mapped - p.stand[j]);
                 }
-                feedback[r].posture(senses[r].imu.as_ref(), dt, gain, &mut cmds[r]);
+                let feet = senses[r].contacts.map(|c| [c.left.in_contact, c.right.in_contact]);
+                feedback[r].posture(senses[r].imu.as_ref(), feet, dt, gain, &mut cmds[r]);
                 filters[r].filter(t, dt, &cmds[r], &mut outs[r]);
                 if let Err(e) = plant.actuate(r, &outs[r]) {
                     fault = Some(e);

@@ -1,0 +1,88 @@
+#!/usr/bin/env python3
+"""The full walking sweep of issue #6: for each model (the project's OP3, the Menagerie OP3) and
+each feedback variant, run the straight walk (60 s), the robustness protocol (`synergait sweep`:
+20 seeds x friction 0.6-1.2 x joint offsets +-0.05 rad, 60 s; 10 sideways pushes of 0.5 N s and
+10 of 1.0 N s mid-walk), a turn (morph to the left style at 4 s, heading after 20 s) and a
+slow<->fast morph, and print the README's Markdown table.
+
+Usage (from the repository root, after `cargo build --release -p synergait`):
+    python3 scripts/walk-report.py [--quick] [--bin target/release/synergait]
+--quick: 5 seeds, 4 pushes, 20 s (a few minutes instead of ~30).
+"""
+import argparse, json, os, re, subprocess, sys, tempfile
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+CTRL = os.path.join(ROOT, "config", "control")
+
+# (label, edits on the control config): every part on/off against the shipped default.
+VARIANTS = [
+    ("shipped (posture + heading hold + fall detector)", []),
+    ("posture off", [("[feedback.posture]", "enabled = true", "enabled = false")]),
+    ("posture on swing legs too", [("[feedback.posture]", "stance_only = true", "stance_only = false")]),
+    ("heading hold off", [("[behaviour.heading]", "enabled = true", "enabled = false")]),
+    ("+ phase reset", [("[feedback.phase_reset]", "enabled = false", "enabled = true")]),
+    ("all feedback off", [("[feedback.posture]", "enabled = true", "enabled = false"),
+                          ("[behaviour.heading]", "enabled = true", "enabled = false")]),
+]
+
+
+def edit(text, section, old, new):
+    i = text.index(section)
+    j = text.index(old, i)
+    return text[:j] + new + text[j + len(old):]
+
+
+def config(base, edits, extra=""):
+    text = open(os.path.join(CTRL, base)).read()
+    for e in edits:
+        text = edit(text, *e)
+    text = text.replace('"../', '"' + CTRL + '/../') + extra
+    f = tempfile.NamedTemporaryFile("w", suffix=".toml", delete=False)
+    f.write(text)
+    f.close()
+    return f.name
+
+
+def run(binary, *args):
+    out = subprocess.run([binary, *args], cwd=ROOT, capture_output=True, text=True)
+    if out.returncode != 0:
+        sys.exit(f"{' '.join(args)}: {out.stderr.strip()}")
+    return json.loads(out.stdout)
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--bin", default=os.path.join(os.environ.get("CARGO_TARGET_DIR", os.path.join(ROOT, "target")), "release", "synergait"))
+    a = ap.parse_args()
+    trials, pushes, dur = (5, 4, 20) if a.quick else (20, 10, 60)
+    models = [("project OP3", "default.toml")]
+    if os.path.exists(os.path.join(ROOT, "..", "shared", "data", "robots", "robotis_op3", "scene_lite.xml")):
+        models.append(("Menagerie OP3", "menagerie.toml"))
+    else:
+        print("note: ../shared is missing, the Menagerie OP3 rows are skipped", file=sys.stderr)
+    print(f"| model | feedback | straight {dur} s: distance m / speed m/s / drift % | walked {dur} s (friction, offsets) | pushes 0.5 N·s | pushes 1.0 N·s | turn: heading after 20 s / radius m | slow↔fast morph |")
+    print("|---|---|---|---|---|---|---|---|")
+    for mname, base in models:
+        for label, edits in VARIANTS:
+            c = config(base, edits)
+            s = run(a.bin, "sim", "--config", c, "--duration", str(dur), "--json")
+            fell = " (fell)" if s["falls"] else ""
+            straight = f"{s['distance_m']:.2f} / {s['mean_speed_mps']:.3f} / {100 * abs(s['drift_ratio']):.1f}{fell}"
+            w = run(a.bin, "sweep", "--config", c, "--trials", str(trials), "--push-trials", str(pushes), "--duration", str(dur), "--json")
+            p1 = run(a.bin, "sweep", "--config", c, "--trials", "0", "--push-trials", str(pushes), "--push-ns", "1.0", "--duration", str(min(dur, 20)), "--json")
+            # Turning: heading hold off (it would fight the turn), morph to "left" at 4 s.
+            ct = config(base, edits + [("[behaviour.heading]", "enabled = true", "enabled = false")] if not any(e[0] == "[behaviour.heading]" for e in edits) else edits,
+                        '\n[[schedule]]\nat_s = 4.0\nstyle = "left"\n')
+            t = run(a.bin, "sim", "--config", ct, "--duration", "24", "--json")
+            turn = f"{t['heading_change_deg']:.0f}° / {t['turning_radius_m']:.2f}" + (" (fell)" if t["falls"] else "")
+            cm = config(base, edits, '\n[[schedule]]\nat_s = 6.0\nstyle = "slow"\n[[schedule]]\nat_s = 12.0\nstyle = "fast"\n[[schedule]]\nat_s = 18.0\nstyle = "slow"\n')
+            m = run(a.bin, "sim", "--config", cm, "--duration", "24", "--json")
+            morph = "no fall" if not m["falls"] else "fell"
+            print(f"| {mname} | {label} | {straight} | {w['walked']}/{w['walk_trials']} | {w['pushes_survived']}/{w['push_trials']} | {p1['pushes_survived']}/{p1['push_trials']} | {turn} | {morph} |", flush=True)
+            for f in (c, ct, cm):
+                os.unlink(f)
+
+
+if __name__ == "__main__":
+    main()
