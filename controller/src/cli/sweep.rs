@@ -263,12 +263,16 @@ pub fn sweep(a: &SweepArgs) -> anyhow::Result<SweepReport> {
             s.spawn(|| loop {
                 let i = next.fetch_add(1, Ordering::SeqCst);
                 let Some((t, args)) = jobs.get(i) else { break };
+                if firmware_bridge::fault::stop_requested() {
+                    break;
+                }
                 let r = simulate(args)
                     .with_context(|| format!("{} trial seed {}", t.kind, t.seed))
                     .map(|s| {
                         let r = s.robots.first().copied().unwrap_or_default();
                         let o = r.odometry;
                         Trial {
+                            // A trial ends early only by a fall ("all robots safe") or a stop.
                             survived: r.fall_tick.is_none() && s.ended_by == "duration",
                             distance_m: o.distance_m,
                             mean_speed_mps: o.mean_speed_mps,
@@ -287,6 +291,10 @@ pub fn sweep(a: &SweepArgs) -> anyhow::Result<SweepReport> {
     let results = results
         .into_inner()
         .map_err(|_| anyhow::anyhow!("a sweep worker panicked"))?;
+    anyhow::ensure!(
+        !firmware_bridge::fault::stop_requested(),
+        "sweep: stopped (Ctrl-C) before all trials finished"
+    );
     let mut trials = Vec::with_capacity(results.len());
     for r in results {
         trials.push(r.ok_or_else(|| anyhow::anyhow!("a sweep trial did not run"))??);
