@@ -25,10 +25,27 @@ fn configs(dir: &Path) -> (PathBuf, PathBuf) {
     let cpg = dir.join("cpg.toml");
     std::fs::copy(root().join("config/gaits/default-cpg.toml"), &cpg).unwrap();
     let text = std::fs::read_to_string(cdir.join("default.toml")).unwrap();
-    let text = text
-        .replace("cpg = \"../gaits/default-cpg.toml\"", &format!("cpg = \"{}\"", cpg.display()))
-        .replace("\"../", &format!("\"{}/../", cdir.display()));
-    let text: String = text.lines().map(|l| if l.trim_start().starts_with("max_velocity_rad_s") { format!("{V}\n") } else { format!("{l}\n") }).collect();
+    let text = text.replace("cpg = \"../gaits/default-cpg.toml\"", &format!("cpg = \"{}\"", cpg.display())).replace("\"../", &format!("\"{}/../", cdir.display()));
+    // Speed limit V; sensory feedback and heading behaviour off (they feed the measured state
+    // back into the targets, so an edited run could not be compared target by target with an
+    // unedited one).
+    let mut section = String::new();
+    let text: String = text
+        .lines()
+        .map(|l| {
+            let t = l.trim_start();
+            if t.starts_with('[') {
+                section = t.split(']').next().unwrap_or("").trim_start_matches('[').to_string();
+            }
+            if t.starts_with("max_velocity_rad_s") {
+                format!("{V}\n")
+            } else if (section.starts_with("feedback.") && section != "feedback.fall" || section.starts_with("behaviour.")) && t.starts_with("enabled") {
+                "enabled = false\n".to_string()
+            } else {
+                format!("{l}\n")
+            }
+        })
+        .collect();
     assert!(text.contains(V));
     let control = dir.join("control.toml");
     std::fs::write(&control, text).unwrap();
@@ -215,10 +232,14 @@ fn invalid_and_not_live_edits_are_rejected_and_the_run_goes_on_unchanged() {
     let base = run(&[]);
     let o = run(&[(false, "alpha = 2.0", "alpha = -1.0")]);
     assert_ran_through(&o);
-    let msgs: Vec<String> = o.events.iter().map(|e| match e {
-        WatchEvent::Rejected { error, .. } => error.to_string(),
-        WatchEvent::Applied { tick, .. } => panic!("applied at {tick}"),
-    }).collect();
+    let msgs: Vec<String> = o
+        .events
+        .iter()
+        .map(|e| match e {
+            WatchEvent::Rejected { error, .. } => error.to_string(),
+            WatchEvent::Applied { tick, .. } => panic!("applied at {tick}"),
+        })
+        .collect();
     assert_eq!(msgs.len(), 1, "{msgs:?}");
     assert!(msgs[0].contains("oscillator.alpha") && msgs[0].contains("cpg.toml"), "{}", msgs[0]);
     assert_eq!(o.csv, base.csv, "a rejected edit changes nothing");
@@ -273,7 +294,10 @@ fn tightened_joint_limit_moves_in_without_a_target_jump() {
     let e = EDIT_TICK as usize;
     // The mapped joint farthest from its standing pose at the edit; tighten its limits around
     // the standing pose to a quarter of that deviation, so the present target is outside.
-    let j = (0..names.len()).filter(|&j| cfg.joints.iter().any(|m| m.robot == names[j])).max_by(|&x, &y| (a[e - 1][x] - cfg.stand[&names[x]]).abs().total_cmp(&(a[e - 1][y] - cfg.stand[&names[y]]).abs())).unwrap();
+    let j = (0..names.len())
+        .filter(|&j| cfg.joints.iter().any(|m| m.robot == names[j]))
+        .max_by(|&x, &y| (a[e - 1][x] - cfg.stand[&names[x]]).abs().total_cmp(&(a[e - 1][y] - cfg.stand[&names[y]]).abs()))
+        .unwrap();
     let name = &names[j];
     let stand = cfg.stand[name];
     let dev = a[e - 1][j] - stand;

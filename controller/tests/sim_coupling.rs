@@ -9,8 +9,8 @@ use std::path::{Path, PathBuf};
 
 use synergait::cli::sim::{build_generator, build_world, load_control};
 use synergait::control::telemetry::Telemetry;
-use synergait::control::{run, LoopOptions};
 use synergait::control::SimPlant;
+use synergait::control::{run, LoopOptions};
 
 fn root() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..")

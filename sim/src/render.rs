@@ -107,13 +107,8 @@ impl Recorder {
         if width == 0 || height == 0 || width > max_w || height > max_h {
             return Err(RenderError::Size { width, height, max_w, max_h });
         }
-        let renderer = MjRenderer::builder()
-            .width(width)
-            .height(height)
-            .png_compression(png::Compression::Fast)
-            .camera(MjvCamera::new_free(world.model()))
-            .build(world.model())
-            .map_err(|e| match e {
+        let renderer =
+            MjRenderer::builder().width(width).height(height).png_compression(png::Compression::Fast).camera(MjvCamera::new_free(world.model())).build(world.model()).map_err(|e| match e {
                 mujoco_rs::renderer::RendererError::GlutinError(_) => RenderError::NoEgl { detail: chain(&e) },
                 e => RenderError::Render { what: "creating the renderer", detail: chain(&e) },
             })?;
