@@ -145,6 +145,6 @@ fn a_coupling_unit_the_model_does_not_have_is_named() {
     std::fs::write(&p, text).unwrap();
     let mut cfg = load_control(Some(&root().join("config/control/default.toml"))).unwrap();
     cfg.cpg = Some(p.clone());
-    let e = format!("{:#}", build_generator(&cfg, None, 4).err().expect("unit 5 of a 2-source model"));
+    let e = format!("{:#}", build_generator(&cfg, None, 4).expect_err("coupling unit 5: the model has fewer sources"));
     assert!(e.contains("coupling.unit") && e.contains("cpg.toml"), "{e}");
 }

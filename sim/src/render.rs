@@ -127,8 +127,8 @@ impl Recorder {
             if let Ok(b) = world.base_state(r) {
                 if b.position.iter().all(|x| x.is_finite()) {
                     pos.push(b.position);
-                    for i in 0..3 {
-                        c[i] += b.position[i];
+                    for (ci, p) in c.iter_mut().zip(b.position) {
+                        *ci += p;
                     }
                     k += 1.0;
                 }

@@ -244,7 +244,7 @@ impl Frames {
             }
         }
         if let Some(r) = &mut self.rec {
-            if self.ticks % self.every == 0 && self.error.is_none() {
+            if self.ticks.is_multiple_of(self.every) && self.error.is_none() {
                 if let Err(e) = r.capture(world) {
                     self.error = Some(format!("--record {}: {e}", r.dir().display()));
                     self.stop.set(true);
