@@ -180,3 +180,18 @@ fn the_menagerie_op3_turns_on_the_spot_without_falling() {
         assert!(s.robots[0].fall_tick.is_none() && s.robots[0].odometry.heading_change_deg >= 90.0, "seed {seed}\n{s}");
     }
 }
+
+#[test]
+fn cli_steers_with_heading_and_style_goals() {
+    let bin = env!("CARGO_BIN_EXE_synergait");
+    let out = std::process::Command::new(bin).args(["sim", "--duration", "14", "--heading-at", "4=-45", "--style-at", "9=fast", "--json"]).current_dir(root()).output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let j: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let h = j["heading_change_deg"].as_f64().unwrap();
+    assert!((h + 45.0).abs() < 10.0 && j["falls"] == 0, "{j}");
+    for (flag, value, expect) in [("--style-at", "3=moonwalk", "moonwalk"), ("--heading-at", "x=10", "not a time"), ("--style-at", "5", "SECONDS=VALUE")] {
+        let out = std::process::Command::new(bin).args(["sim", "--duration", "1", flag, value]).current_dir(root()).output().unwrap();
+        let e = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success() && e.contains(expect), "{flag} {value}: {e}");
+    }
+}

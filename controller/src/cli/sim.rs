@@ -80,6 +80,40 @@ pub struct SimArgs {
     /// Random initial joint offsets, uniform in ±RAD per joint, drawn from --seed.
     #[arg(long, default_value_t = 0.0, value_name = "RAD")]
     pub joint_noise: f64,
+    /// Morph to a model style at a time: `SECONDS=STYLE` (repeatable; added to the config's
+    /// `[[schedule]]`), e.g. `--style-at 20=fast`.
+    #[arg(long = "style-at", value_name = "SECONDS=STYLE", value_parser = parse_style_at)]
+    pub style_at: Vec<(f64, String)>,
+    /// New heading goal at a time: `SECONDS=DEGREES` relative to the start heading, + = left
+    /// (repeatable; needs `[behaviour.heading] enabled = true`, as shipped), e.g. `--heading-at 10=90`.
+    #[arg(long = "heading-at", value_name = "SECONDS=DEG", value_parser = parse_heading_at, allow_hyphen_values = true)]
+    pub heading_at: Vec<(f64, f64)>,
+}
+
+fn parse_at(s: &str) -> Result<(f64, &str), String> {
+    let (t, v) = s.split_once('=').ok_or_else(|| format!("expected SECONDS=VALUE, found '{s}'"))?;
+    let t: f64 = t.trim().parse().map_err(|_| format!("'{t}' is not a time in seconds"))?;
+    if !(t.is_finite() && t >= 0.0) {
+        return Err(format!("expected a time >= 0 s, found {t}"));
+    }
+    Ok((t, v.trim()))
+}
+
+fn parse_style_at(s: &str) -> Result<(f64, String), String> {
+    let (t, v) = parse_at(s)?;
+    if v.is_empty() {
+        return Err("expected a style name after '='".into());
+    }
+    Ok((t, v.to_string()))
+}
+
+fn parse_heading_at(s: &str) -> Result<(f64, f64), String> {
+    let (t, v) = parse_at(s)?;
+    let d: f64 = v.parse().map_err(|_| format!("'{v}' is not an angle in degrees"))?;
+    if !d.is_finite() {
+        return Err(format!("expected a finite angle, found {d}"));
+    }
+    Ok((t, d))
 }
 
 fn parse_push_dir(s: &str) -> Result<PushDirection, String> {
@@ -89,7 +123,7 @@ fn parse_push_dir(s: &str) -> Result<PushDirection, String> {
 impl Default for SimArgs {
     /// The command line's defaults (`synergait sim` with no arguments).
     fn default() -> Self {
-        Self { config: None, model: None, duration: 60.0, robots: None, seed: 1, realtime: false, stand: false, log: None, watch: false, view: false, record: None, json: false, plot: None, push_at: None, push_ns: 0.5, push_dir: PushDirection::Left, push_window: synergait_sim::perturb::DEFAULT_PUSH_WINDOW_S, friction: None, joint_noise: 0.0 }
+        Self { config: None, model: None, duration: 60.0, robots: None, seed: 1, realtime: false, stand: false, log: None, watch: false, view: false, record: None, json: false, plot: None, push_at: None, push_ns: 0.5, push_dir: PushDirection::Left, push_window: synergait_sim::perturb::DEFAULT_PUSH_WINDOW_S, friction: None, joint_noise: 0.0, style_at: Vec::new(), heading_at: Vec::new() }
     }
 }
 
@@ -318,7 +352,8 @@ pub fn simulate(a: &SimArgs) -> anyhow::Result<control::RunSummary> {
         synergait_sim::render::check_gl_env().with_context(|| format!("--record {}", dir.display()))?;
     }
     anyhow::ensure!(a.duration.is_finite() && a.duration >= 0.0, "--duration: expected seconds >= 0, found {}", a.duration);
-    let cfg = load_control(a.config.as_deref())?;
+    let mut cfg = load_control(a.config.as_deref())?;
+    add_schedule(&mut cfg, a)?;
     let mut world = build_world(&cfg, a.robots)?;
     let pushes = perturb_world(a, &mut world)?;
     let n = world.robot_count();
@@ -386,6 +421,22 @@ pub fn perturb_world(a: &SimArgs, world: &mut World) -> anyhow::Result<Pushes> {
         }
     }
     Ok(Pushes::new(pushes)?)
+}
+
+/// Merge `--style-at` / `--heading-at` into the config's `[[schedule]]` (kept in time order).
+fn add_schedule(cfg: &mut ControlConfig, a: &SimArgs) -> anyhow::Result<()> {
+    use crate::control::behaviour::ScheduleEvent;
+    for (t, style) in &a.style_at {
+        cfg.schedule.push(ScheduleEvent { at_s: *t, style: Some(style.clone()), heading_deg: None });
+    }
+    for &(t, d) in &a.heading_at {
+        cfg.schedule.push(ScheduleEvent { at_s: t, style: None, heading_deg: Some(d) });
+    }
+    cfg.schedule.sort_by(|x, y| x.at_s.total_cmp(&y.at_s));
+    if !a.heading_at.is_empty() && !cfg.behaviour.heading.enabled {
+        anyhow::bail!("--heading-at: {} has `[behaviour.heading] enabled = false`; heading goals need the heading dynamics", cfg.path.display());
+    }
+    Ok(())
 }
 
 /// The summary file next to a telemetry CSV: `out.csv` → `out.summary.txt`.
