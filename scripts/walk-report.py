@@ -16,13 +16,12 @@ CTRL = os.path.join(ROOT, "config", "control")
 
 # (label, edits on the control config): every part on/off against the shipped default.
 VARIANTS = [
-    ("shipped (posture + heading hold + fall detector)", []),
-    ("posture off", [("[feedback.posture]", "enabled = true", "enabled = false")]),
-    ("posture on swing legs too", [("[feedback.posture]", "stance_only = true", "stance_only = false")]),
-    ("heading hold off", [("[behaviour.heading]", "enabled = true", "enabled = false")]),
+    ("shipped: heading hold + fall detector", []),
+    ("+ posture (stance legs)", [("[feedback.posture]", "enabled = false", "enabled = true")]),
+    ("+ posture (all legs)", [("[feedback.posture]", "enabled = false", "enabled = true"),
+                              ("[feedback.posture]", "stance_only = true", "stance_only = false")]),
     ("+ phase reset", [("[feedback.phase_reset]", "enabled = false", "enabled = true")]),
-    ("all feedback off", [("[feedback.posture]", "enabled = true", "enabled = false"),
-                          ("[behaviour.heading]", "enabled = true", "enabled = false")]),
+    ("heading hold off", [("[behaviour.heading]", "enabled = true", "enabled = false")]),
 ]
 
 
