@@ -264,11 +264,7 @@ impl Pushes {
     }
 }
 
-/// Yaw of a unit quaternion `[w, x, y, z]` (heading of the body X axis about world Z), rad.
-fn yaw_of(q: &[f64; 4]) -> f64 {
-    let [w, x, y, z] = *q;
-    (2.0 * (w * z + x * y)).atan2(1.0 - 2.0 * (y * y + z * z))
-}
+use crate::sensors::yaw_of;
 
 /// splitmix64 step → uniform in [0, 1).
 fn splitmix(state: &mut u64) -> f64 {

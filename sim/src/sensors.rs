@@ -84,6 +84,13 @@ pub fn tilt_of(q: &[f64; 4]) -> f64 {
     c.clamp(-1.0, 1.0).acos()
 }
 
+/// Yaw (heading about world Z) of a unit quaternion `[w, x, y, z]` (body → world), rad in
+/// (−π, π]: the angle of the body X axis projected on the floor (Z-Y-X Euler angles).
+pub fn yaw_of(q: &[f64; 4]) -> f64 {
+    let [w, x, y, z] = *q;
+    (2.0 * (w * z + x * y)).atan2(1.0 - 2.0 * (y * y + z * z))
+}
+
 /// Rotates `v` by unit quaternion `q = [w,x,y,z]`.
 pub fn rotate(q: &[f64; 4], v: &[f64; 3]) -> [f64; 3] {
     let [w, x, y, z] = *q;

@@ -1,5 +1,7 @@
 //! The `synergait` command line: one subcommand per module in this folder.
 
+use std::path::PathBuf;
+
 use clap::{Parser, Subcommand};
 
 pub mod bus;
@@ -69,5 +71,21 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Sim(a) => sim::run(a),
         Command::Sweep(a) => sweep::run(a),
         Command::Run(a) => run::run(a),
+    }
+}
+
+/// `p`, or the shipped file `default` (a path relative to the repository root), found from the
+/// working directory or the workspace this binary was built in.
+pub fn shipped(p: Option<&PathBuf>, default: &str) -> PathBuf {
+    match p {
+        Some(p) => p.clone(),
+        None => {
+            let local = PathBuf::from(default);
+            if local.exists() {
+                local
+            } else {
+                PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..").join(default)
+            }
+        }
     }
 }

@@ -55,25 +55,7 @@ pub struct CheckResult {
     pub time_s: f64,
 }
 
-fn resolve(p: Option<&PathBuf>, default: &str) -> PathBuf {
-    match p {
-        Some(p) => p.clone(),
-        None => {
-            let local = PathBuf::from(default);
-            if local.exists() {
-                local
-            } else {
-                PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..").join(default)
-            }
-        }
-    }
-}
-
-/// Yaw (rad) of a `[w, x, y, z]` quaternion.
-pub fn yaw_of(q: &[f64; 4]) -> f64 {
-    let [w, x, y, z] = *q;
-    (2.0 * (w * z + x * y)).atan2(1.0 - 2.0 * (y * y + z * z))
-}
+use synergait_sim::sensors::yaw_of;
 
 /// Replay `pattern` open-loop on robot 0 of `scene` for `duration` s: 1 s ramp from the stand
 /// to the pattern's first pose, then the pattern. Joints the pattern does not write hold the
@@ -120,7 +102,7 @@ pub fn check(scene: &SceneConfig, pattern: &Pattern, duration: f64) -> anyhow::R
 
 /// Run `synergait pattern`.
 pub fn run(a: PatternArgs) -> anyhow::Result<()> {
-    let cfg = PatternConfig::load(&resolve(a.config.as_ref(), DEFAULT_CONFIG))?;
+    let cfg = PatternConfig::load(&super::shipped(a.config.as_ref(), DEFAULT_CONFIG))?;
     for s in &a.styles {
         anyhow::ensure!(cfg.style(s).is_some(), "--style {s}: {} has no such style (it has: {})", cfg.path.display(), cfg.styles.iter().map(|s| s.name.as_str()).collect::<Vec<_>>().join(", "));
     }
@@ -137,7 +119,7 @@ pub fn run(a: PatternArgs) -> anyhow::Result<()> {
     }
     if a.check {
         anyhow::ensure!(a.duration.is_finite() && a.duration > 0.0, "--duration: expected seconds > 0, found {}", a.duration);
-        let scene = SceneConfig::load(resolve(a.scene.as_ref(), DEFAULT_SCENE))?;
+        let scene = SceneConfig::load(super::shipped(a.scene.as_ref(), DEFAULT_SCENE))?;
         println!("{:<10} {:>8} {:>10} {:>10} {:>11} {:>9}", "style", "time_s", "forward_m", "lateral_m", "heading_deg", "fell_at_s");
         for n in &names {
             let p = Pattern::from_config(&cfg, n).expect("checked above");

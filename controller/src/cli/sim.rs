@@ -130,17 +130,7 @@ impl Default for SimArgs {
 /// The control config at `path`, or the shipped default (found from the working directory or
 /// the workspace this binary was built in).
 pub fn load_control(path: Option<&Path>) -> anyhow::Result<ControlConfig> {
-    let p = match path {
-        Some(p) => p.to_path_buf(),
-        None => {
-            let local = PathBuf::from(control::config::DEFAULT_PATH);
-            if local.exists() {
-                local
-            } else {
-                PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..").join(control::config::DEFAULT_PATH)
-            }
-        }
-    };
+    let p = super::shipped(path.map(Path::to_path_buf).as_ref(), control::config::DEFAULT_PATH);
     Ok(ControlConfig::load(&p)?)
 }
 

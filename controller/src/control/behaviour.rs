@@ -114,10 +114,7 @@ pub struct Behaviour {
     weights: Vec<f64>,
 }
 
-fn yaw_of(q: &[f64; 4]) -> f64 {
-    let [w, x, y, z] = *q;
-    (2.0 * (w * z + x * y)).atan2(1.0 - 2.0 * (y * y + z * z))
-}
+use synergait_sim::sensors::yaw_of;
 
 impl Behaviour {
     /// The behaviour of one robot starting in style `start`; names are resolved against the

@@ -37,12 +37,7 @@ pub const PATH_SAMPLE_S: f64 = 0.5;
 /// Smallest heading change for which a turning radius is reported, degrees.
 pub const MIN_TURN_DEG: f64 = 10.0;
 
-/// Yaw (heading about world Z) of a unit quaternion `[w, x, y, z]` (body → world), rad in
-/// (−π, π]: the angle of the body X axis projected on the floor.
-pub fn yaw_of(q: &[f64; 4]) -> f64 {
-    let [w, x, y, z] = *q;
-    (2.0 * (w * z + x * y)).atan2(1.0 - 2.0 * (y * y + z * z))
-}
+pub use synergait_sim::sensors::yaw_of;
 
 fn wrap(a: f64) -> f64 {
     let tau = std::f64::consts::TAU;
