@@ -499,6 +499,7 @@ pub fn robot_json(r: &control::run_loop::RobotSummary, dt_s: f64) -> serde_json:
         m.insert("final_height_m".into(), r.final_height_m.into());
         m.insert("clamped".into(), r.clamped.into());
         m.insert("rate_limited".into(), r.rate_limited.into());
+        m.insert("phase_resets".into(), r.phase_resets.into());
     }
     v
 }

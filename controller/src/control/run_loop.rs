@@ -230,13 +230,14 @@ impl std::fmt::Display for RunSummary {
         for (i, r) in self.robots.iter().enumerate() {
             writeln!(
                 f,
-                "robot {i} fall_tick {} max_tilt_rad {:.4} final_tilt_rad {:.4} final_height_m {:.4} clamped {} rate_limited {}",
+                "robot {i} fall_tick {} max_tilt_rad {:.4} final_tilt_rad {:.4} final_height_m {:.4} clamped {} rate_limited {} phase_resets {}",
                 opt(r.fall_tick),
                 r.max_tilt_rad,
                 r.final_tilt_rad,
                 r.final_height_m,
                 r.clamped,
-                r.rate_limited
+                r.rate_limited,
+                r.phase_resets
             )?;
         }
         for (i, r) in self.robots.iter().enumerate() {
