@@ -71,8 +71,9 @@ def main():
             w = run(a.bin, "sweep", "--config", c, "--trials", str(trials), "--push-trials", str(pushes), "--duration", str(dur), "--json")
             p1 = run(a.bin, "sweep", "--config", c, "--trials", "0", "--push-trials", str(pushes), "--push-ns", "1.0", "--duration", str(min(dur, 20)), "--json")
             # Turning: heading hold off (it would fight the turn), morph to "left" at 4 s.
-            ct = config(base, edits + [("[behaviour.heading]", "enabled = true", "enabled = false")] if not any(e[0] == "[behaviour.heading]" for e in edits) else edits,
-                        '\n[[schedule]]\nat_s = 4.0\nstyle = "left"\n')
+            heading_off = ("[behaviour.heading]", "enabled = true", "enabled = false")
+            turn_edits = edits if heading_off in edits else edits + [heading_off]
+            ct = config(base, turn_edits, '\n[[schedule]]\nat_s = 4.0\nstyle = "left"\n')
             t = run(a.bin, "sim", "--config", ct, "--duration", "24", "--json")
             turn = f"{t['heading_change_deg']:.0f}° / {t['turning_radius_m']:.2f}" + (" (fell)" if t["falls"] else "")
             cm = config(base, edits, '\n[[schedule]]\nat_s = 6.0\nstyle = "slow"\n[[schedule]]\nat_s = 12.0\nstyle = "fast"\n[[schedule]]\nat_s = 18.0\nstyle = "slow"\n')

@@ -107,3 +107,17 @@ pub enum SimError {
 
 /// Result type of this crate.
 pub type Result<T> = std::result::Result<T, SimError>;
+
+/// An error with its chain of causes on one line (`a: b: c`), for messages that wrap a
+/// foreign error (renderer, viewer).
+#[cfg(any(feature = "render", feature = "viewer"))]
+pub(crate) fn chain(e: &dyn std::error::Error) -> String {
+    let mut s = e.to_string();
+    let mut src = e.source();
+    while let Some(c) = src {
+        s.push_str(": ");
+        s.push_str(&c.to_string());
+        src = c.source();
+    }
+    s
+}

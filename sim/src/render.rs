@@ -62,16 +62,7 @@ pub enum RenderError {
     },
 }
 
-fn chain(e: &dyn std::error::Error) -> String {
-    let mut s = e.to_string();
-    let mut src = e.source();
-    while let Some(c) = src {
-        s.push_str(": ");
-        s.push_str(&c.to_string());
-        src = c.source();
-    }
-    s
-}
+use crate::error::chain;
 
 /// Check `MUJOCO_GL` (unset, empty or `egl`: fine; anything else: [`RenderError::Backend`]).
 pub fn check_gl_env() -> Result<(), RenderError> {

@@ -91,6 +91,18 @@ pub fn yaw_of(q: &[f64; 4]) -> f64 {
     (2.0 * (w * z + x * y)).atan2(1.0 - 2.0 * (y * y + z * z))
 }
 
+/// `a` wrapped into (−π, π], rad (e.g. the change between two yaw readings).
+pub fn wrap_angle(a: f64) -> f64 {
+    let tau = std::f64::consts::TAU;
+    let mut a = a % tau;
+    if a > std::f64::consts::PI {
+        a -= tau;
+    } else if a <= -std::f64::consts::PI {
+        a += tau;
+    }
+    a
+}
+
 /// Rotates `v` by unit quaternion `q = [w,x,y,z]`.
 pub fn rotate(q: &[f64; 4], v: &[f64; 3]) -> [f64; 3] {
     let [w, x, y, z] = *q;

@@ -41,17 +41,7 @@ pub fn display_available() -> bool {
     has("DISPLAY") || has("WAYLAND_DISPLAY")
 }
 
-/// The error with its chain of causes on one line.
-fn chain(e: &dyn std::error::Error) -> String {
-    let mut s = e.to_string();
-    let mut src = e.source();
-    while let Some(c) = src {
-        s.push_str(": ");
-        s.push_str(&c.to_string());
-        src = c.source();
-    }
-    s
-}
+use crate::error::chain;
 
 /// A passive MuJoCo viewer window showing one [`World`].
 pub struct Viewer {

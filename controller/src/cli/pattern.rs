@@ -8,6 +8,7 @@ use anyhow::Context;
 use firmware_bridge::{JointCommand, ServoBus};
 use synergait_sim::{SceneConfig, World};
 
+use crate::control::odometry::Odometry;
 use crate::pattern::walk::JOINTS;
 use crate::pattern::{Pattern, PatternConfig};
 
@@ -55,8 +56,6 @@ pub struct CheckResult {
     pub time_s: f64,
 }
 
-use synergait_sim::sensors::yaw_of;
-
 /// Replay `pattern` open-loop on robot 0 of `scene` for `duration` s: 1 s ramp from the stand
 /// to the pattern's first pose, then the pattern. Joints the pattern does not write hold the
 /// scene's standing pose.
@@ -67,9 +66,8 @@ pub fn check(scene: &SceneConfig, pattern: &Pattern, duration: f64) -> anyhow::R
     let idx: Vec<Option<usize>> = names.iter().map(|n| JOINTS.iter().position(|j| j == n)).collect();
     let dt = world.control_dt();
     let ramp = 1.0;
-    let b0 = world.base_state(0)?;
-    let yaw0 = yaw_of(&b0.quat);
-    let (mut yaw_prev, mut turned) = (yaw0, 0.0);
+    let mut odometry = Odometry::new(ramp);
+    odometry.update(0.0, &world.base_state(0)?);
     let q0 = pattern.pose(0.0)?;
     let mut cmd = vec![JointCommand::default(); names.len()];
     let ticks = (duration / dt).round() as u64;
@@ -86,18 +84,14 @@ pub fn check(scene: &SceneConfig, pattern: &Pattern, duration: f64) -> anyhow::R
         world.tick();
         k += 1;
         let b = world.base_state(0)?;
-        let y = yaw_of(&b.quat);
-        turned += (y - yaw_prev + std::f64::consts::PI).rem_euclid(2.0 * std::f64::consts::PI) - std::f64::consts::PI;
-        yaw_prev = y;
+        odometry.update(k as f64 * dt, &b);
         if b.tilt() > 0.6 {
             fell = Some(k as f64 * dt);
             break;
         }
     }
-    let b = world.base_state(0)?;
-    let (dx, dy) = (b.position[0] - b0.position[0], b.position[1] - b0.position[1]);
-    let (s, c) = yaw0.sin_cos();
-    Ok(CheckResult { fell_at_s: fell, forward_m: c * dx + s * dy, lateral_m: -s * dx + c * dy, heading_deg: turned.to_degrees(), time_s: k as f64 * dt })
+    let o = odometry.summary();
+    Ok(CheckResult { fell_at_s: fell, forward_m: o.distance_m, lateral_m: o.lateral_drift_m, heading_deg: o.heading_change_deg, time_s: k as f64 * dt })
 }
 
 /// Run `synergait pattern`.

@@ -14,6 +14,8 @@
 
 use serde::Deserialize;
 
+use synergait_sim::sensors::{wrap_angle, yaw_of};
+
 use super::sense::Sense;
 use crate::generator::Generator;
 
@@ -108,13 +110,12 @@ pub struct Behaviour {
     next: usize,
     base_style: usize,
     goal_rad: f64,
-    yaw0: Option<f64>,
+    /// The heading counts from the first IMU reading with the gait on.
+    started: bool,
     yaw_prev: f64,
     yaw_unwrapped: f64,
     weights: Vec<f64>,
 }
-
-use synergait_sim::sensors::yaw_of;
 
 impl Behaviour {
     /// The behaviour of one robot starting in style `start`; names are resolved against the
@@ -137,17 +138,7 @@ impl Behaviour {
             (start, start)
         };
         let n = generator.style_omega0().len();
-        Ok(Behaviour { heading: cfg.heading.clone(), plan: Resolved { events, left, right }, next: 0, base_style: start, goal_rad: 0.0, yaw0: None, yaw_prev: 0.0, yaw_unwrapped: 0.0, weights: vec![0.0; n] })
-    }
-
-    /// The heading goal, rad relative to the start heading.
-    pub fn goal_rad(&self) -> f64 {
-        self.goal_rad
-    }
-
-    /// Heading relative to the start (unwrapped IMU yaw), rad.
-    pub fn heading_rad(&self) -> f64 {
-        self.yaw_unwrapped
+        Ok(Behaviour { heading: cfg.heading.clone(), plan: Resolved { events, left, right }, next: 0, base_style: start, goal_rad: 0.0, started: false, yaw_prev: 0.0, yaw_unwrapped: 0.0, weights: vec![0.0; n] })
     }
 
     /// Apply due schedule events and the heading dynamics for robot `r` at loop time `t` (s);
@@ -172,17 +163,14 @@ impl Behaviour {
             return;
         };
         let yaw = yaw_of(&imu.quat);
-        match self.yaw0 {
-            None if gait_on => {
-                self.yaw0 = Some(yaw);
-                self.yaw_prev = yaw;
-            }
-            None => return,
-            Some(_) => {
-                self.yaw_unwrapped += (yaw - self.yaw_prev + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI;
-                self.yaw_prev = yaw;
-            }
+        if self.started {
+            self.yaw_unwrapped += wrap_angle(yaw - self.yaw_prev);
+        } else if gait_on {
+            self.started = true;
+        } else {
+            return;
         }
+        self.yaw_prev = yaw;
         if !self.heading.enabled {
             return;
         }

@@ -201,11 +201,6 @@ impl Feedback {
         self.resets
     }
 
-    /// The calibrated touch-down phases (left, right), cycles, once calibrated.
-    pub fn touchdown_phases(&self) -> [Option<f64>; 2] {
-        self.reference
-    }
-
     /// Phase resetting for robot `r` at loop time `t` (s); `gait_from_s` is when the gait has
     /// fully faded in. Call after the generator advanced and before its targets are used.
     pub fn phase_reset(&mut self, r: usize, t: f64, gait_from_s: f64, sense: &Sense, generator: &mut Generator) {

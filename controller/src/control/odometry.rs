@@ -38,17 +38,7 @@ pub const PATH_SAMPLE_S: f64 = 0.5;
 pub const MIN_TURN_DEG: f64 = 10.0;
 
 pub use synergait_sim::sensors::yaw_of;
-
-fn wrap(a: f64) -> f64 {
-    let tau = std::f64::consts::TAU;
-    let mut a = a % tau;
-    if a > std::f64::consts::PI {
-        a -= tau;
-    } else if a <= -std::f64::consts::PI {
-        a += tau;
-    }
-    a
-}
+use synergait_sim::sensors::wrap_angle as wrap;
 
 /// Per-robot odometry accumulator (allocation-free; `Copy`).
 #[derive(Debug, Clone, Copy, PartialEq)]

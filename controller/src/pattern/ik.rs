@@ -60,11 +60,6 @@ pub struct LegGeometry {
 impl LegGeometry {
     /// The OP3 (link offsets of `config/models/op3.xml`, from ROBOTIS' published model).
     pub const OP3: LegGeometry = LegGeometry { thigh_m: 0.11015, shin_m: 0.11, hip_y_m: 0.035, hip_z_m: -0.0285, ankle_height_m: 0.0305 };
-
-    /// The hip point of `side` in the torso frame, m.
-    pub fn hip(&self, side: Side) -> [f64; 3] {
-        [0.0, side.sign() * self.hip_y_m, self.hip_z_m]
-    }
 }
 
 /// Where one foot should be: the ankle point relative to the hip point (torso frame, m) and the
