@@ -34,6 +34,7 @@ pub mod joint_plan;
 pub mod motion;
 pub mod odometry;
 pub mod plant;
+pub mod pose;
 pub mod reload;
 pub mod robot_loop;
 pub mod rt;
@@ -43,6 +44,7 @@ pub mod sequence;
 #[cfg(feature = "sim")]
 pub mod sim_plant;
 pub mod summary;
+pub mod task;
 pub mod telemetry;
 #[cfg(test)]
 pub(crate) mod test_bus;

@@ -127,6 +127,11 @@ impl RobotLoop {
         if let Some(b) = &self.sense.base {
             self.odometry.update(c.t, b);
         }
+        self.sense.pose = self.sense.base.map(|b| super::pose::Pose2 {
+            x: b.position[0],
+            y: b.position[1],
+            yaw: firmware_bridge::sensors::yaw_of(&b.quat),
+        });
         if self.filter.mode() == Mode::Idle {
             for (q, s) in self.cmd.iter_mut().zip(&self.sense.joints) {
                 *q = s.position;

@@ -5,6 +5,8 @@
 use firmware_bridge::sensors::{BaseState, BoardReading, FootContacts, ImuReading};
 use firmware_bridge::JointState;
 
+use super::pose::Pose2;
+
 /// One robot's sensor readings for one tick (preallocated; refilled in place).
 #[derive(Debug, Clone, Default)]
 pub struct Sense {
@@ -19,12 +21,16 @@ pub struct Sense {
     /// The sensor board's reading (hardware with a board: gyro and accelerometer in the torso
     /// frame, buttons, supply voltage).
     pub board: Option<BoardReading>,
+    /// The robot's planar pose, world frame, as the loop estimates it this tick (filled by the
+    /// robot loop after reading the plant; today from the ground-truth base pose where the plant
+    /// has one).
+    pub pose: Option<Pose2>,
 }
 
 impl Sense {
     /// Buffers for `joints` joints.
     pub fn new(joints: usize) -> Self {
-        Self { joints: vec![JointState::default(); joints], imu: None, contacts: None, base: None, board: None }
+        Self { joints: vec![JointState::default(); joints], imu: None, contacts: None, base: None, board: None, pose: None }
     }
 
     /// Torso tilt from vertical, rad: the IMU's if present, else `None` (no fall detection).
