@@ -15,7 +15,7 @@
 //! - [`control`]: the fixed-rate control loop shared by simulation and hardware (sensors → generator → safety filter → servos).
 //! - [`scenario`]: what one run does (config, model, robots, seed, duration, schedule, perturbations) and the runner
 //!   that runs it in MuJoCo (feature `sim`) or on a servo bus, returning a report.
-//! - [`cli`]: the `synergait` command-line program.
+//! - [`cli`]: the `synergait` command-line program; [`files`]: outputs that never overwrite an input, written whole.
 //!
 //! Units everywhere: radians and seconds.
 
@@ -25,6 +25,7 @@ pub mod control;
 pub mod cpg;
 pub mod demo;
 pub mod experiments;
+pub mod files;
 pub mod generator;
 pub mod observer;
 pub mod pattern;

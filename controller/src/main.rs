@@ -2,7 +2,7 @@
 //! `synergait::cli::<name>`.
 
 use clap::Parser;
-use synergait::cli::output::{err_line, Exit, EXIT_INTERRUPTED};
+use synergait::cli::output::{err_line, error_chain, Exit, EXIT_INTERRUPTED};
 
 fn main() -> std::process::ExitCode {
     let cli = synergait::cli::Cli::parse();
@@ -12,7 +12,7 @@ fn main() -> std::process::ExitCode {
             let exit = e.downcast_ref::<Exit>();
             // An interruption is how the operator ends a run, not an error.
             let label = if exit.is_some_and(|x| x.code == EXIT_INTERRUPTED) { "stopped" } else { "error" };
-            err_line(&format!("{label}: {e:#}"));
+            err_line(&format!("{label}: {}", error_chain(&e)));
             match exit {
                 Some(x) => std::process::ExitCode::from(x.code),
                 None => std::process::ExitCode::FAILURE,

@@ -161,3 +161,48 @@ fn errors_are_std_errors() {
     let e = load_bvh_str("", Path::new("e.bvh"), &opts()).unwrap_err();
     is_error(&e);
 }
+
+#[test]
+fn a_byte_order_mark_is_skipped() {
+    let d = load_bvh_str(&format!("\u{feff}{}", bvh(3, &[F, F, F])), Path::new("bom.bvh"), &opts()).unwrap();
+    assert_eq!(d.clip.frames(), 3);
+    let csv = "\u{feff}time,pelvis,knee\n0,0,0.1\n0.01,0,0.2\n0.02,0,0.3\n";
+    let set = "name='j'\n[[joint]]\nname='pelvis'\nroot=true\n[[joint]]\nname='knee'\n";
+    let o = LoadOptions {
+        joint_set: JointSet::from_toml_str(set, Path::new("s.toml")).unwrap(),
+        drop_tpose: TposeMode::Keep,
+        ..LoadOptions::default()
+    };
+    // The header is read as `time`, not `\u{feff}time`: whatever the loader then says about the
+    // clip, it is not a missing time column.
+    if let Err(e) = load_csv_str(csv, Path::new("bom.csv"), &o) {
+        assert!(!e.to_string().contains("missing column(s) time"), "{e}");
+    }
+}
+
+#[test]
+fn repeated_names_are_refused_naming_both_lines() {
+    // A second joint named like the first (line 6 → the knee renamed `Hips`).
+    let m = err(&bvh(3, &[F, F, F]).replacen("JOINT Knee", "JOINT Hips", 1));
+    assert!(m.contains("bad.bvh:6: joint name `Hips` appears twice (first at line 2)"), "{m}");
+    // The same rotation axis twice in one CHANNELS list.
+    let m = err(&bvh(3, &[F, F, F]).replacen(
+        "CHANNELS 3 Zrotation Xrotation Yrotation",
+        "CHANNELS 3 Zrotation Zrotation Yrotation",
+        1,
+    ));
+    assert!(m.contains("bad.bvh:9: channel `Zrotation` in the CHANNELS list of `Knee` appears twice"), "{m}");
+    // A CSV column twice.
+    let csv = "time,pelvis,knee,knee\n0,0,0.1,0.1\n0.01,0,0.2,0.2\n";
+    let e = load_csv_str(csv, Path::new("dup.csv"), &opts()).unwrap_err().to_string();
+    assert!(e.contains("dup.csv:1: column `knee` (header field 4) appears twice"), "{e}");
+}
+
+#[test]
+fn a_frame_time_outside_any_capture_rate_is_refused() {
+    for ft in ["1e300", "5", "1e-9"] {
+        let text = bvh(3, &[F, F, F]).replace("Frame Time: 0.0083333", &format!("Frame Time: {ft}"));
+        let m = err(&text);
+        assert!(m.contains("bad.bvh:18: `Frame Time:` (seconds per frame): expected 0.0001..=1 s"), "{m}");
+    }
+}

@@ -147,3 +147,55 @@ fn compare_clip_uses_the_whole_clip_at_the_common_rate() {
     let out = bin().args(["compare", "--clip", "--cycle"]).arg(&csv).output().unwrap();
     assert!(!out.status.success());
 }
+
+#[test]
+fn an_output_that_is_an_input_is_refused_and_the_input_survives() {
+    let dir = tempfile::tempdir().unwrap();
+    let csv = dir.path().join("gait.csv");
+    write_gait_csv(&csv);
+    let before = std::fs::read(&csv).unwrap();
+    // The same file under another spelling.
+    let same = dir.path().join(".").join("gait.csv");
+    let out =
+        bin().args(["learn", "--style"]).arg(format!("a={}", csv.display())).arg("-o").arg(&same).output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success());
+    assert!(err.contains("refusing to overwrite an input") && err.contains("style a"), "{err}");
+    assert_eq!(std::fs::read(&csv).unwrap(), before, "the demonstration was changed");
+    // A model written where another one was: replaced whole, no temporary left beside it.
+    let model = dir.path().join("m.toml");
+    std::fs::write(&model, "old").unwrap();
+    let out =
+        bin().args(["learn", "--style"]).arg(format!("a={}", csv.display())).arg("-o").arg(&model).output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(std::fs::read_to_string(&model).unwrap().contains("synergait-model/1"));
+    let names: Vec<_> = std::fs::read_dir(dir.path()).unwrap().map(|e| e.unwrap().file_name()).collect();
+    assert_eq!(names.len(), 2, "{names:?}");
+}
+
+#[test]
+fn more_sources_than_channels_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let csv = dir.path().join("gait.csv");
+    write_gait_csv(&csv);
+    let out = bin()
+        .args(["learn", "--sources", "6", "--style"])
+        .arg(format!("a={}", csv.display()))
+        .arg("-o")
+        .arg(dir.path().join("m.toml"))
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success());
+    assert!(err.contains("--sources: expected fewer sources than the data's 6 channels, found 6"), "{err}");
+}
+
+#[test]
+fn a_missing_file_names_its_cause_once() {
+    let dir = tempfile::tempdir().unwrap();
+    let out =
+        bin().args(["learn", "--style", "a=does-not-exist.csv", "-o"]).arg(dir.path().join("m.toml")).output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success());
+    assert_eq!(err.matches("No such file or directory").count(), 1, "{err}");
+}

@@ -153,6 +153,9 @@ pub fn compare(a: &CompareArgs) -> anyhow::Result<CompareReport> {
     for f in &a.files {
         demos.push((f.clone(), load_hashed(f, &opts)?));
     }
+    if let Some((_, (first, _))) = demos.first() {
+        super::inputs::check_sources("--max-sources", a.max_sources, first.clip.channels())?;
+    }
     let anechoic_opts = AnechoicOptions { seed: a.seed, ..AnechoicOptions::default() };
     let quiet = a.json;
     let (d, rate_hz, cycles, anechoic) = if a.clip {

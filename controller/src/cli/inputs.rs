@@ -24,6 +24,29 @@ pub struct DemoArgs {
     pub tpose: Tpose,
 }
 
+/// Fewest samples per average cycle (`--samples`).
+pub const MIN_SAMPLES: usize = 8;
+/// Most samples per average cycle (`--samples`): far above what a gait's harmonics need, and it
+/// bounds the memory of a fit.
+pub const MAX_SAMPLES: usize = 2000;
+/// Highest common sampling rate of whole clips (`--rate`), Hz.
+pub const MAX_RATE_HZ: f64 = 10_000.0;
+/// Most sources or components a fit is asked for (`--sources`, `--max-sources`); also never
+/// more than the data's channels.
+pub const MAX_SOURCES: usize = 24;
+
+/// Refuses `n` sources (`flag`) when it exceeds [`MAX_SOURCES`] or the `channels` of the data: with
+/// as many sources as channels every fit is exact (q = 1) and says nothing.
+pub fn check_sources(flag: &str, n: usize, channels: usize) -> anyhow::Result<()> {
+    anyhow::ensure!(n >= 1, "{flag}: expected at least 1, found 0");
+    anyhow::ensure!(n <= MAX_SOURCES, "{flag}: expected at most {MAX_SOURCES}, found {n}");
+    anyhow::ensure!(
+        n < channels,
+        "{flag}: expected fewer sources than the data's {channels} channels, found {n} (as many sources as channels fit any data exactly)"
+    );
+    Ok(())
+}
+
 /// T-pose frame handling on the command line.
 #[derive(Debug, Clone, Copy, clap::ValueEnum)]
 pub enum Tpose {
@@ -39,11 +62,15 @@ impl DemoArgs {
     /// The loader options these arguments describe.
     pub fn load_options(&self) -> anyhow::Result<LoadOptions> {
         anyhow::ensure!(
-            self.rate.is_finite() && self.rate > 0.0,
-            "--rate: expected a positive number of Hz, found {}",
+            self.rate.is_finite() && self.rate > 0.0 && self.rate <= MAX_RATE_HZ,
+            "--rate: expected a sampling rate in (0, {MAX_RATE_HZ}] Hz, found {}",
             self.rate
         );
-        anyhow::ensure!(self.samples >= 8, "--samples: expected at least 8 samples per cycle, found {}", self.samples);
+        anyhow::ensure!(
+            (MIN_SAMPLES..=MAX_SAMPLES).contains(&self.samples),
+            "--samples: expected {MIN_SAMPLES}..={MAX_SAMPLES} samples per cycle, found {}",
+            self.samples
+        );
         let joint_set = match &self.joints {
             Some(p) => JointSet::from_toml_file(p)?,
             None => JointSet::default_set(),

@@ -51,9 +51,12 @@ pub fn parse_style(spec: &str) -> anyhow::Result<(String, Vec<PathBuf>)> {
 pub fn run(a: LearnArgs) -> anyhow::Result<()> {
     anyhow::ensure!(a.sources >= 1, "--sources: expected at least 1, found 0");
     let opts = a.demo.load_options()?;
+    let specs = a.styles.iter().map(|s| parse_style(s)).collect::<anyhow::Result<Vec<_>>>()?;
+    let inputs =
+        specs.iter().flat_map(|(n, fs)| fs.iter().map(move |f| (format!("a demonstration of style {n}"), f.as_path())));
+    crate::files::check_not_input("--output", &a.output, inputs)?;
     let mut styles = Vec::new();
-    for spec in &a.styles {
-        let (name, files) = parse_style(spec)?;
+    for (name, files) in specs {
         anyhow::ensure!(!styles.iter().any(|s: &StyleInput| s.name == name), "--style: style '{name}' given twice");
         let mut inputs = Vec::new();
         for f in files {
@@ -64,6 +67,7 @@ pub fn run(a: LearnArgs) -> anyhow::Result<()> {
         styles.push(StyleInput { name, inputs });
     }
     let stacked = stack(&styles)?;
+    super::inputs::check_sources("--sources", a.sources, stacked.channels.len())?;
     let spec = Spectrum::from_matrix(&stacked.data, max_harmonics(stacked.data.ncols()));
     let groups = groups_for(&stacked, a.delays.into());
     let aopts = AnechoicOptions { seed: a.seed, ..AnechoicOptions::default() };

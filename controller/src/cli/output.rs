@@ -35,6 +35,24 @@ pub fn err_line(line: &str) {
     let _ = writeln!(e, "{line}");
 }
 
+/// The error and its causes as one line, `outer: cause: cause`. A cause whose text the line
+/// already holds is left out: many errors name their source in their own message (`file: cannot
+/// read: No such file…`), and printing the chain as well would say it twice.
+pub fn error_chain(e: &anyhow::Error) -> String {
+    let mut line = String::new();
+    for cause in e.chain() {
+        let text = cause.to_string();
+        if text.is_empty() || line.contains(&text) {
+            continue;
+        }
+        if !line.is_empty() {
+            line.push_str(": ");
+        }
+        line.push_str(&text);
+    }
+    line
+}
+
 /// An error that ends the program with its own exit status.
 #[derive(Debug, thiserror::Error)]
 #[error("{message}")]
@@ -53,7 +71,8 @@ pub fn summary_path(log: &Path) -> PathBuf {
 /// Writes the loop summary next to the telemetry CSV `log`.
 pub fn write_summary_file(log: &Path, r: &Report) -> anyhow::Result<PathBuf> {
     let p = summary_path(log);
-    std::fs::write(&p, r.to_string()).with_context(|| format!("{}: cannot write the summary", p.display()))?;
+    crate::files::write_atomic(&p, r.to_string().as_bytes())
+        .with_context(|| format!("{}: cannot write the summary", p.display()))?;
     Ok(p)
 }
 
@@ -186,5 +205,38 @@ mod tests {
         // A safe state not confirmed outranks everything.
         let (c, m) = code(&report(StopReason::BusFault("x".into()), true, true), None);
         assert!(c == EXIT_SAFE_STATE_FAILED && m.contains("no answer"), "{m}");
+    }
+}
+
+#[cfg(test)]
+mod chain_tests {
+    use super::error_chain;
+
+    #[derive(Debug, thiserror::Error)]
+    #[error("a.bvh: cannot read: {source}")]
+    struct Names {
+        #[source]
+        source: std::io::Error,
+    }
+
+    #[derive(Debug, thiserror::Error)]
+    #[error("a.bvh: cannot read")]
+    struct Silent {
+        #[source]
+        source: std::io::Error,
+    }
+
+    fn missing() -> std::io::Error {
+        std::io::Error::new(std::io::ErrorKind::NotFound, "No such file or directory")
+    }
+
+    #[test]
+    fn a_cause_is_printed_once() {
+        let e = anyhow::Error::new(Names { source: missing() });
+        assert_eq!(error_chain(&e), "a.bvh: cannot read: No such file or directory");
+        let e = anyhow::Error::new(Silent { source: missing() });
+        assert_eq!(error_chain(&e), "a.bvh: cannot read: No such file or directory");
+        let e = anyhow::Error::new(Names { source: missing() }).context("learning style a");
+        assert_eq!(error_chain(&e), "learning style a: a.bvh: cannot read: No such file or directory");
     }
 }

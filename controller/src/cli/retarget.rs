@@ -50,6 +50,15 @@ pub enum UpAxis {
 
 /// Run `synergait retarget`.
 pub fn run(a: RetargetArgs) -> anyhow::Result<()> {
+    let mut inputs =
+        vec![("the clip (--bvh)".to_string(), a.bvh.as_path()), ("the config (--config)".into(), a.config.as_path())];
+    if let Some(r) = &a.reference {
+        inputs.push(("the reference clip (--reference)".into(), r.as_path()));
+    }
+    if let Some(j) = &a.joints {
+        inputs.push(("the joint set (--joints)".into(), j.as_path()));
+    }
+    crate::files::check_not_input("--output", &a.output, inputs)?;
     let cfg = RetargetConfig::load(&a.config)?;
     let joint_set = match &a.joints {
         Some(p) => JointSet::from_toml_file(p)?,
@@ -67,7 +76,7 @@ pub fn run(a: RetargetArgs) -> anyhow::Result<()> {
         None => None,
     };
     let motion = retarget(&angles, &cfg, reference.as_deref());
-    std::fs::write(&a.output, motion.to_csv())
+    crate::files::write_atomic(&a.output, motion.to_csv().as_bytes())
         .with_context(|| format!("{}: cannot write the CSV", a.output.display()))?;
     println!(
         "{} ({}, {} frames at {:.1} Hz{}) -> {} ({} joints)",

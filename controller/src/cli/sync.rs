@@ -136,7 +136,7 @@ fn draw_portrait(path: &Path, traces: &[Vec<(f64, f64)>]) -> anyhow::Result<()> 
         }
         root.present().map_err(|e| anyhow::anyhow!("{e}"))?;
     }
-    std::fs::write(path, svg).with_context(|| format!("{}: cannot write", path.display()))
+    crate::files::write_atomic(path, svg.as_bytes()).with_context(|| format!("{}: cannot write", path.display()))
 }
 
 fn fmt_opt(v: Option<f64>) -> String {

@@ -11,6 +11,9 @@
 //! `accel_x..accel_z` (IMU specific force, m/s², torso frame) and `voltage_v` (the board's
 //! supply). Missing readings (hardware has no ground truth; no board) are written as `nan`.
 //!
+//! The file holds only whole lines, and it is flushed at least once per second of run time and
+//! when the run ends, so a killed run loses at most the last second.
+//!
 //! `mode` is the safety filter's mode (`idle`, `ramp`, `run`, `fall`, `fault`, `shutdown`); on
 //! hardware, while the filter runs, the run's phase instead (`stand_up`, `ready`, `walk`,
 //! `fade_out`, `sit`).
@@ -23,9 +26,26 @@ use super::safety::Mode;
 use super::sense::Sense;
 use super::sequence::Phase;
 
+/// Largest stretch of run time between two flushes of the telemetry file, s.
+pub const FLUSH_INTERVAL_S: f64 = 1.0;
+
+/// `,x` with `prec` decimals; a missing value (NaN) as `nan`, the one spelling the file uses.
+fn num(o: &mut Vec<u8>, x: f64, prec: usize) -> std::io::Result<()> {
+    if x.is_nan() {
+        o.extend_from_slice(b",nan");
+        Ok(())
+    } else {
+        write!(o, ",{x:.prec$}")
+    }
+}
+
 /// A CSV telemetry sink.
 pub struct Telemetry {
     out: std::io::BufWriter<Box<dyn Write + Send>>,
+    /// The row being formatted (preallocated; reused).
+    line: Vec<u8>,
+    /// Run time of the last flush, s.
+    flushed_t: f64,
     rows: u64,
 }
 
@@ -63,7 +83,12 @@ pub struct Row<'a> {
 impl Telemetry {
     /// Telemetry into `w` (wrapped in a 64 KiB buffer).
     pub fn new(w: Box<dyn Write + Send>) -> Self {
-        Self { out: std::io::BufWriter::with_capacity(1 << 16, w), rows: 0 }
+        Self {
+            out: std::io::BufWriter::with_capacity(1 << 16, w),
+            line: Vec::with_capacity(1 << 14),
+            flushed_t: 0.0,
+            rows: 0,
+        }
     }
 
     /// Telemetry into a new file at `path`.
@@ -104,57 +129,67 @@ impl Telemetry {
         }
     }
 
-    /// Write one row.
+    /// Write one row. The row is formatted whole, then handed to the buffered writer in one
+    /// piece, so the file only ever holds whole lines; the buffer is flushed at the start of a
+    /// tick (robot 0's row) once [`FLUSH_INTERVAL_S`] of run time have passed since the last
+    /// flush, so a killed run loses at most about that much.
     pub fn row(&mut self, r: &Row<'_>) -> std::io::Result<()> {
-        let o = &mut self.out;
+        if r.robot == 0 && (r.t - self.flushed_t).abs() >= FLUSH_INTERVAL_S {
+            self.out.flush()?;
+            self.flushed_t = r.t;
+        }
+        let o = &mut self.line;
+        o.clear();
         write!(o, "{:.4},{},{},{}", r.t, r.robot, r.tick, Self::mode_name(r))?;
         for &(y, v) in r.oscillators {
-            write!(o, ",{y:.6},{v:.6}")?;
+            num(o, y, 6)?;
+            num(o, v, 6)?;
         }
-        for b in r.styles {
-            write!(o, ",{b:.6}")?;
+        for &b in r.styles {
+            num(o, b, 6)?;
         }
         for c in r.targets {
-            write!(o, ",{:.6}", c.position)?;
+            num(o, c.position, 6)?;
         }
         for s in r.measured {
-            write!(o, ",{:.6}", s.position)?;
+            num(o, s.position, 6)?;
         }
         let nan = f64::NAN;
         let (q, g) = r.sense.imu.map_or(([nan; 4], [nan; 3]), |i| (i.quat, i.gyro));
-        for x in q.iter().chain(&g) {
-            write!(o, ",{x:.6}")?;
+        for &x in q.iter().chain(&g) {
+            num(o, x, 6)?;
         }
         match r.sense.contacts {
-            Some(c) => write!(
-                o,
-                ",{},{},{:.3},{:.3}",
-                u8::from(c.left.in_contact),
-                u8::from(c.right.in_contact),
-                c.left.force[2],
-                c.right.force[2]
-            )?,
+            Some(c) => {
+                write!(o, ",{},{}", u8::from(c.left.in_contact), u8::from(c.right.in_contact))?;
+                num(o, c.left.force[2], 3)?;
+                num(o, c.right.force[2], 3)?;
+            }
             None => write!(o, ",nan,nan,nan,nan")?,
         }
         let (p, bq) = r.sense.base.map_or(([nan; 3], [nan; 4]), |b| (b.position, b.quat));
-        for x in p.iter().chain(&bq) {
-            write!(o, ",{x:.6}")?;
+        for &x in p.iter().chain(&bq) {
+            num(o, x, 6)?;
         }
         for s in r.measured {
-            write!(o, ",{:.6}", s.velocity)?;
+            num(o, s.velocity, 6)?;
         }
         for s in r.measured {
-            write!(o, ",{:.4}", s.effort)?;
+            num(o, s.effort, 4)?;
         }
         for s in r.measured {
-            write!(o, ",{:.1}", s.temperature_c)?;
+            num(o, s.temperature_c, 1)?;
         }
         for s in r.measured {
             write!(o, ",{}", s.hardware_error)?;
         }
         let a = r.sense.imu.map_or([nan; 3], |i| i.accel);
-        let v = r.sense.board.map_or(nan, |b| b.voltage_v);
-        writeln!(o, ",{:.4},{:.4},{:.4},{v:.2}", a[0], a[1], a[2])?;
+        for &x in &a {
+            num(o, x, 4)?;
+        }
+        num(o, r.sense.board.map_or(nan, |b| b.voltage_v), 2)?;
+        o.push(b'\n');
+        self.out.write_all(o)?;
         self.rows += 1;
         Ok(())
     }
@@ -167,5 +202,70 @@ impl Telemetry {
     /// Flush the buffer.
     pub fn flush(&mut self) -> std::io::Result<()> {
         self.out.flush()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::sync::{Arc, Mutex};
+
+    /// A writer whose bytes the test can read while the telemetry still holds it.
+    #[derive(Clone, Default)]
+    struct Shared(Arc<Mutex<Vec<u8>>>);
+
+    impl Write for Shared {
+        fn write(&mut self, b: &[u8]) -> std::io::Result<usize> {
+            self.0.lock().map_err(|_| std::io::Error::other("poisoned"))?.extend_from_slice(b);
+            Ok(b.len())
+        }
+        fn flush(&mut self) -> std::io::Result<()> {
+            Ok(())
+        }
+    }
+
+    fn text(s: &Shared) -> String {
+        String::from_utf8(s.0.lock().unwrap().clone()).unwrap()
+    }
+
+    #[test]
+    fn rows_reach_the_file_each_second_whole_and_missing_values_read_nan() {
+        let sink = Shared::default();
+        let mut tel = Telemetry::new(Box::new(sink.clone()));
+        let joints = ["a".to_string(), "b".to_string()];
+        tel.header(1, &["s".into()], &joints).unwrap();
+        let sense = Sense::new(2);
+        let targets = [JointCommand::default(); 2];
+        let mut measured = [JointState::default(); 2];
+        measured[1].velocity = f64::NAN;
+        let row = |t: f64, tick: u64| Row {
+            t,
+            robot: 0,
+            tick,
+            mode: Mode::Running,
+            phase: None,
+            oscillators: &[(0.5, -0.5)],
+            styles: &[1.0],
+            targets: &targets,
+            measured: &measured,
+            sense: &sense,
+        };
+        // 0.008 s ticks: nothing reaches the file before a second of run time has passed.
+        for k in 0..125 {
+            tel.row(&row(k as f64 * 0.008, k)).unwrap();
+        }
+        assert!(text(&sink).is_empty(), "flushed before a second had passed");
+        tel.row(&row(1.0, 125)).unwrap();
+        let t = text(&sink);
+        assert_eq!(t.lines().count(), 126, "the header and the first second's rows");
+        assert!(t.ends_with('\n'), "a partial line reached the file");
+        let header_cols = t.lines().next().unwrap().split(',').count();
+        for l in t.lines() {
+            assert_eq!(l.split(',').count(), header_cols, "{l}");
+            assert!(!l.contains("NaN"), "{l}");
+        }
+        assert!(t.lines().nth(1).unwrap().contains(",nan"));
+        tel.flush().unwrap();
+        assert_eq!(text(&sink).lines().count(), 127);
     }
 }

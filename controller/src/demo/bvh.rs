@@ -16,6 +16,11 @@ use nalgebra::{UnitQuaternion, Vector3};
 use std::fmt::Write as _;
 use std::path::Path;
 
+/// Shortest accepted `Frame Time:`, s (10000 frames per second).
+pub const MIN_FRAME_TIME_S: f64 = 1e-4;
+/// Longest accepted `Frame Time:`, s (1 frame per second; a walk sampled more slowly has no gait).
+pub const MAX_FRAME_TIME_S: f64 = 1.0;
+
 /// One BVH channel.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Channel {
@@ -181,8 +186,10 @@ impl Bvh {
         Some(len)
     }
 
-    /// Parse BVH text. `file` is used only in error messages.
+    /// Parse BVH text. `file` is used only in error messages. A leading UTF-8 byte-order mark
+    /// (written by some Windows exporters) is skipped.
     pub fn parse(text: &str, file: &Path) -> Result<Bvh, DemoError> {
+        let text = text.strip_prefix('\u{feff}').unwrap_or(text);
         let syntax = |line: usize, expected: &str, found: &str| DemoError::Syntax {
             file: file.to_path_buf(),
             line,
@@ -248,14 +255,27 @@ impl Bvh {
         let mut stack: Vec<Option<usize>> = Vec::new();
         let mut num_channels = 0usize;
         // open a joint: name then `{`
-        let open_joint = |it: &mut std::iter::Peekable<std::slice::Iter<Tok>>,
-                          joints: &mut Vec<BvhJoint>,
-                          parent: Option<usize>|
+        // The line of each joint's name, for the duplicate-name error.
+        let mut joint_lines: Vec<usize> = Vec::new();
+        let mut open_joint = |it: &mut std::iter::Peekable<std::slice::Iter<Tok>>,
+                              joints: &mut Vec<BvhJoint>,
+                              parent: Option<usize>|
          -> Result<usize, DemoError> {
             let (name, line) = next(it, "a joint name")?;
             if name == "{" || name == "}" {
                 return Err(syntax(line, "a joint name", &format!("`{name}`")));
             }
+            // Joints are bound to the joint set by name: a second joint of the same name would be
+            // silently ignored.
+            if let Some(k) = joints.iter().position(|j| j.name == name) {
+                return Err(DemoError::Duplicate {
+                    file: file.to_path_buf(),
+                    line,
+                    what: format!("joint name `{name}`"),
+                    first_line: joint_lines[k],
+                });
+            }
+            joint_lines.push(line);
             let (b, line) = next(it, "`{`")?;
             if b != "{" {
                 return Err(syntax(line, "`{`", &format!("`{b}`")));
@@ -300,6 +320,14 @@ impl Bvh {
                     for _ in 0..n {
                         let (c, cline) = next(&mut it, "a channel name")?;
                         match Channel::parse(&c) {
+                            Some(ch) if chans.contains(&ch) => {
+                                return Err(DemoError::Duplicate {
+                                    file: file.to_path_buf(),
+                                    line: cline,
+                                    what: format!("channel `{c}` in the CHANNELS list of `{}`", joints[j].name),
+                                    first_line: line,
+                                })
+                            }
                             Some(ch) => chans.push(ch),
                             None => {
                                 return Err(syntax(
@@ -389,12 +417,13 @@ impl Bvh {
         })?;
         let (tv, tline) = header_value("Frame Time", &mut li)?;
         let frame_time_s: f64 = match tv.parse::<f64>() {
-            Ok(v) if v.is_finite() && v > 0.0 => v,
+            Ok(v) if (MIN_FRAME_TIME_S..=MAX_FRAME_TIME_S).contains(&v) => v,
             Ok(_) => {
-                return Err(DemoError::NonFinite {
+                return Err(DemoError::OutOfRange {
                     file: file.to_path_buf(),
                     line: tline,
-                    what: "`Frame Time:` (seconds per frame, finite and > 0)".into(),
+                    what: "`Frame Time:` (seconds per frame)".into(),
+                    expected: format!("{MIN_FRAME_TIME_S}..={MAX_FRAME_TIME_S} s (10000 to 1 frames per second)"),
                     found: tv,
                 })
             }

@@ -17,7 +17,9 @@ pub struct CsvLog {
 
 /// Parse a CSV joint log. `required`: if given, exactly these joint columns in this order
 /// (each must be in the header); otherwise every non-time column in header order.
+/// A leading UTF-8 byte-order mark (spreadsheet exports) is skipped.
 pub fn parse_csv(text: &str, file: &Path, required: Option<&[String]>) -> Result<CsvLog, DemoError> {
+    let text = text.strip_prefix('\u{feff}').unwrap_or(text);
     let mut lines =
         text.lines().enumerate().map(|(i, l)| (i + 1, l.trim())).filter(|(_, l)| !l.is_empty() && !l.starts_with('#'));
     let Some((hline, header)) = lines.next() else {
@@ -29,6 +31,16 @@ pub fn parse_csv(text: &str, file: &Path, required: Option<&[String]>) -> Result
         });
     };
     let header: Vec<String> = header.split(',').map(|s| s.trim().to_string()).collect();
+    for (i, h) in header.iter().enumerate() {
+        if header[..i].contains(h) {
+            return Err(DemoError::Duplicate {
+                file: file.to_path_buf(),
+                line: hline,
+                what: format!("column `{h}` (header field {})", i + 1),
+                first_line: hline,
+            });
+        }
+    }
     let tcol = header.iter().position(|h| h.eq_ignore_ascii_case("time") || h.eq_ignore_ascii_case("t"));
     let wanted: Vec<String> = match required {
         Some(r) => r.to_vec(),

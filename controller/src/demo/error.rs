@@ -96,6 +96,32 @@ pub enum DemoError {
         /// Declared frame count.
         expected: usize,
     },
+    /// A name that must be unique appears twice (joint names, CHANNELS entries, CSV columns).
+    #[error("{}:{line}: {what} appears twice (first at line {first_line}); expected unique names", .file.display())]
+    Duplicate {
+        /// The file.
+        file: PathBuf,
+        /// 1-based line of the second occurrence.
+        line: usize,
+        /// What is repeated.
+        what: String,
+        /// 1-based line of the first occurrence.
+        first_line: usize,
+    },
+    /// A value parses but lies outside its range.
+    #[error("{}:{line}: {what}: expected {expected}, found `{found}`", .file.display())]
+    OutOfRange {
+        /// The file.
+        file: PathBuf,
+        /// 1-based line.
+        line: usize,
+        /// Which value.
+        what: String,
+        /// The allowed range.
+        expected: String,
+        /// The text found.
+        found: String,
+    },
     /// Fewer than two frames / rows: no rate, no motion.
     #[error("{}: expected at least 2 frames, found {found}", .file.display())]
     TooFewFrames {

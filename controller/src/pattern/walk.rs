@@ -10,7 +10,6 @@
 //! `sway_m` (sinusoid, phase lead `sway_lead`); the shoulders swing opposite to the legs.
 
 use std::f64::consts::PI;
-use std::io::Write;
 use std::path::Path;
 
 use super::config::{PatternConfig, WalkParams};
@@ -173,11 +172,11 @@ impl Pattern {
         Ok((times, poses))
     }
 
-    /// Write the demonstration CSV (`time,<JOINTS>`, s and rad) to `path`.
+    /// Write the demonstration CSV (`time,<JOINTS>`, s and rad) to `path` (whole: written
+    /// beside it, then renamed over it).
     pub fn write_csv(&self, path: &Path, rate_hz: f64, cycles: usize) -> Result<usize, PatternError> {
+        use std::fmt::Write as _;
         let (times, poses) = self.sample(rate_hz, cycles)?;
-        let io = |source| PatternError::Io { path: path.to_path_buf(), source };
-        let mut out = std::io::BufWriter::new(std::fs::File::create(path).map_err(io)?);
         let mut text = String::from("# synergait walking pattern, style '");
         text.push_str(&self.name);
         text.push_str("' (synergait pattern; radians, bus frame)\ntime");
@@ -185,15 +184,16 @@ impl Pattern {
             text.push(',');
             text.push_str(j);
         }
-        writeln!(out, "{text}").map_err(io)?;
+        text.push('\n');
         for (t, q) in times.iter().zip(&poses) {
-            write!(out, "{t:.6}").map_err(io)?;
+            let _ = write!(text, "{t:.6}");
             for v in q {
-                write!(out, ",{v:.6}").map_err(io)?;
+                let _ = write!(text, ",{v:.6}");
             }
-            writeln!(out).map_err(io)?;
+            text.push('\n');
         }
-        out.flush().map_err(io)?;
+        crate::files::write_atomic(path, text.as_bytes())
+            .map_err(|source| PatternError::Io { path: path.to_path_buf(), source })?;
         Ok(times.len())
     }
 }

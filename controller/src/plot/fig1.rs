@@ -82,7 +82,8 @@ pub fn draw_quality_curves(path: &Path, title: &str, curves: &[(&str, &[f64])]) 
 
     let mut svg = String::new();
     render(&mut svg, title, curves, n_max).map_err(|message| PlotError::Draw { path: path.to_path_buf(), message })?;
-    std::fs::write(path, svg).map_err(|source| PlotError::Io { path: path.to_path_buf(), source })
+    crate::files::write_atomic(path, svg.as_bytes())
+        .map_err(|source| PlotError::Io { path: path.to_path_buf(), source })
 }
 
 /// Render into `svg`; errors are plotters' messages.

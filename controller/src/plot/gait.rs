@@ -165,7 +165,8 @@ pub fn draw_gait(path: &Path, title: &str, trace: &GaitTrace) -> Result<(), Plot
     }
     let mut svg = String::new();
     render(&mut svg, title, trace).map_err(|message| PlotError::Draw { path: path.to_path_buf(), message })?;
-    std::fs::write(path, svg).map_err(|source| PlotError::Io { path: path.to_path_buf(), source })
+    crate::files::write_atomic(path, svg.as_bytes())
+        .map_err(|source| PlotError::Io { path: path.to_path_buf(), source })
 }
 
 fn render(svg: &mut String, title: &str, tr: &GaitTrace) -> Result<(), String> {

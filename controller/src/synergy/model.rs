@@ -14,6 +14,15 @@ use serde::{Deserialize, Serialize};
 
 use crate::synergy::anechoic::AnechoicFit;
 
+/// Largest magnitude of a mean or mixing weight in a model file, radians (two full turns: a
+/// joint angle beyond it is a corrupt file, not a gait).
+pub const MAX_ANGLE_RAD: f64 = 4.0 * std::f64::consts::PI;
+/// Largest magnitude of a source's Fourier coefficient (sources have unit RMS over a cycle, so
+/// no coefficient exceeds √2 in a learned model).
+pub const MAX_SOURCE_COEFFICIENT: f64 = 10.0;
+/// Range of a style's period, seconds.
+pub const PERIOD_RANGE_S: (f64, f64) = (0.1, 20.0);
+
 /// Identifier written into every model file.
 pub const FORMAT: &str = "synergait-model/1";
 
@@ -50,6 +59,7 @@ pub enum ModelError {
 
 /// One input demonstration file and its content hash.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct InputFile {
     /// Style the file was used for.
     pub style: String,
@@ -63,6 +73,7 @@ pub struct InputFile {
 
 /// One source signal as Fourier coefficients (see the module doc for the convention).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct SourceSignal {
     /// Cosine coefficients of harmonics `1..=K`.
     pub re: Vec<f64>,
@@ -72,6 +83,7 @@ pub struct SourceSignal {
 
 /// Per-style part of the model.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct Style {
     /// Style name (e.g. `neutral`, `happy`, `turn_left`).
     pub name: String,
@@ -90,6 +102,7 @@ pub struct Style {
 
 /// A learned synergy model.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct SynergyModel {
     /// Always [`FORMAT`].
     pub format: String,
@@ -122,6 +135,7 @@ pub struct SynergyModel {
 /// RBF observers trained for one oscillator and observer configuration (paper eq. 7–8). The
 /// generator uses them only when its configuration equals the one they were trained with.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct StoredObservers {
     /// The oscillator settings the limit cycle was computed with.
     pub oscillator: crate::config::cpg::OscillatorConfig,
@@ -129,6 +143,11 @@ pub struct StoredObservers {
     pub observer: crate::config::cpg::ObserverConfig,
     /// The trained evaluator.
     pub rbf: crate::observer::svr::RbfObserver,
+}
+
+/// The first repeated entry of `items`: `(first index, repeat index)`.
+fn first_repeat<T: PartialEq>(items: &[T]) -> Option<(usize, usize)> {
+    (1..items.len()).find_map(|k| items[..k].iter().position(|x| *x == items[k]).map(|i| (i, k)))
 }
 
 /// Joint name of a channel name (`l_knee.x` → `l_knee`).
@@ -270,7 +289,7 @@ impl SynergyModel {
             serde_json::to_string_pretty(self)
                 .map_err(|e| ModelError::Parse { path: path.into(), message: e.to_string() })?
         };
-        std::fs::write(path, text).map_err(|source| ModelError::Io { path: path.into(), source })
+        crate::files::write_atomic(path, text.as_bytes()).map_err(|source| ModelError::Io { path: path.into(), source })
     }
 
     /// Read a model (TOML if the extension is `.toml`, else JSON) and check its consistency.
@@ -293,35 +312,90 @@ impl SynergyModel {
             return Err(bad("format", format!("expected \"{FORMAT}\", found \"{}\"", self.format)));
         }
         let (nch, n) = (self.channels.len(), self.sources.len());
+        if nch == 0 {
+            return Err(bad("channels", "expected at least one channel".into()));
+        }
+        if let Some((i, k)) = first_repeat(&self.channels) {
+            return Err(bad(
+                &format!("channels[{k}]"),
+                format!("`{}` appears twice (also channels[{i}]); expected unique names", self.channels[k]),
+            ));
+        }
+        if let Some((i, k)) = first_repeat(&self.joints) {
+            return Err(bad(
+                &format!("joints[{k}]"),
+                format!("`{}` appears twice (also joints[{i}]); expected unique names", self.joints[k]),
+            ));
+        }
+        for (c, ch) in self.channels.iter().enumerate() {
+            if !self.joints.iter().any(|j| j == joint_of(ch)) {
+                return Err(bad(
+                    &format!("channels[{c}]"),
+                    format!("channel `{ch}` belongs to joint `{}`, which `joints` does not list", joint_of(ch)),
+                ));
+            }
+        }
+        for (k, j) in self.joints.iter().enumerate() {
+            if !self.channels.iter().any(|c| joint_of(c) == j) {
+                return Err(bad(&format!("joints[{k}]"), format!("joint `{j}` has no channel in `channels`")));
+            }
+        }
+        if self.samples_per_cycle < 2 {
+            return Err(bad(
+                "samples_per_cycle",
+                format!("expected at least 2 samples per cycle, found {}", self.samples_per_cycle),
+            ));
+        }
         if n == 0 {
             return Err(bad("sources", "expected at least one source".into()));
         }
         for (j, s) in self.sources.iter().enumerate() {
-            if s.re.len() != s.im.len() || s.re.iter().chain(&s.im).any(|v| !v.is_finite()) {
-                return Err(bad(&format!("sources[{j}]"), "expected equal-length finite re/im arrays".into()));
+            if s.re.is_empty()
+                || s.re.len() != s.im.len()
+                || s.re.iter().chain(&s.im).any(|v| !(v.is_finite() && v.abs() <= MAX_SOURCE_COEFFICIENT))
+            {
+                return Err(bad(
+                    &format!("sources[{j}]"),
+                    format!("expected non-empty equal-length re/im arrays of numbers within ±{MAX_SOURCE_COEFFICIENT}"),
+                ));
             }
         }
         let drows = if self.per_style_delays { nch * self.styles.len() } else { nch };
         if self.delays_cycles.len() != drows
-            || self.delays_cycles.iter().any(|r| r.len() != n || r.iter().any(|v| !v.is_finite()))
+            || self.delays_cycles.iter().any(|r| r.len() != n || r.iter().any(|v| !(v.is_finite() && v.abs() <= 1.0)))
         {
-            return Err(bad("delays_cycles", format!("expected {drows} rows of {n} finite numbers")));
+            return Err(bad("delays_cycles", format!("expected {drows} rows of {n} numbers within ±1 cycle")));
         }
         if self.styles.is_empty() {
             return Err(bad("styles", "expected at least one style".into()));
         }
+        let names: Vec<&str> = self.styles.iter().map(|s| s.name.as_str()).collect();
+        if let Some((i, k)) = first_repeat(&names) {
+            return Err(bad(
+                &format!("styles[{k}].name"),
+                format!("style `{}` appears twice (also styles[{i}]); expected unique names", names[k]),
+            ));
+        }
+        let angle = |v: &f64| v.is_finite() && v.abs() <= MAX_ANGLE_RAD;
         for (s, st) in self.styles.iter().enumerate() {
-            if !(st.period_s.is_finite() && st.period_s > 0.0) {
+            let (lo, hi) = PERIOD_RANGE_S;
+            if !(st.period_s.is_finite() && (lo..=hi).contains(&st.period_s)) {
                 return Err(bad(
                     &format!("styles[{s}].period_s"),
-                    format!("expected a positive number of seconds, found {}", st.period_s),
+                    format!("expected {lo}..={hi} seconds per cycle, found {}", st.period_s),
                 ));
             }
-            if st.means.len() != nch || st.means.iter().any(|v| !v.is_finite()) {
-                return Err(bad(&format!("styles[{s}].means"), format!("expected {nch} finite numbers")));
+            if st.means.len() != nch || !st.means.iter().all(angle) {
+                return Err(bad(
+                    &format!("styles[{s}].means"),
+                    format!("expected {nch} numbers within ±{MAX_ANGLE_RAD:.4} rad"),
+                ));
             }
-            if st.weights.len() != nch || st.weights.iter().any(|r| r.len() != n || r.iter().any(|v| !v.is_finite())) {
-                return Err(bad(&format!("styles[{s}].weights"), format!("expected {nch} rows of {n} finite numbers")));
+            if st.weights.len() != nch || st.weights.iter().any(|r| r.len() != n || !r.iter().all(angle)) {
+                return Err(bad(
+                    &format!("styles[{s}].weights"),
+                    format!("expected {nch} rows of {n} numbers within ±{MAX_ANGLE_RAD:.4} rad"),
+                ));
             }
         }
         Ok(())
@@ -386,5 +460,79 @@ mod tests {
         m.styles[0].period_s = -1.0;
         m.save(&p).unwrap();
         assert!(SynergyModel::load(&p).unwrap_err().to_string().contains("period_s"));
+    }
+}
+
+#[cfg(test)]
+mod validation_tests {
+    use super::*;
+
+    fn model() -> SynergyModel {
+        SynergyModel::new(
+            vec!["l_knee.x".into(), "l_knee.y".into()],
+            100,
+            false,
+            vec![SourceSignal { re: vec![1.0, 0.0], im: vec![0.0, 0.0] }],
+            vec![vec![0.0], vec![0.25]],
+            vec![Style {
+                name: "neutral".into(),
+                period_s: 1.0,
+                means: vec![0.1, 0.0],
+                weights: vec![vec![1.0], vec![0.5]],
+                quality: 1.0,
+                phase_offset_cycles: 0.0,
+            }],
+        )
+    }
+
+    fn field_of(m: &SynergyModel) -> String {
+        match m.validate(Path::new("m.toml")) {
+            Err(ModelError::Invalid { field, message, .. }) => format!("{field}: {message}"),
+            other => panic!("expected an invalid-field error, got {other:?}"),
+        }
+    }
+
+    #[test]
+    fn a_valid_model_passes() {
+        model().validate(Path::new("m.toml")).unwrap();
+    }
+
+    #[test]
+    fn repeats_magnitudes_and_shapes_are_refused_by_field() {
+        let mut m = model();
+        m.channels[1] = "l_knee.x".into();
+        assert!(field_of(&m).starts_with("channels[1]: `l_knee.x` appears twice"), "{}", field_of(&m));
+        let mut m = model();
+        m.styles.push(m.styles[0].clone());
+        assert!(field_of(&m).starts_with("styles[1].name: style `neutral` appears twice"), "{}", field_of(&m));
+        let mut m = model();
+        m.joints.push("r_knee".into());
+        assert!(field_of(&m).starts_with("joints[1]: joint `r_knee` has no channel"), "{}", field_of(&m));
+        let mut m = model();
+        m.samples_per_cycle = 0;
+        assert!(field_of(&m).starts_with("samples_per_cycle"), "{}", field_of(&m));
+        let mut m = model();
+        m.styles[0].means[0] = 1e300;
+        assert!(field_of(&m).starts_with("styles[0].means"), "{}", field_of(&m));
+        let mut m = model();
+        m.styles[0].weights[1][0] = -1e300;
+        assert!(field_of(&m).starts_with("styles[0].weights"), "{}", field_of(&m));
+        let mut m = model();
+        m.sources[0].im[1] = 1e300;
+        assert!(field_of(&m).starts_with("sources[0]"), "{}", field_of(&m));
+        let mut m = model();
+        m.styles[0].period_s = 1e9;
+        assert!(field_of(&m).starts_with("styles[0].period_s"), "{}", field_of(&m));
+    }
+
+    #[test]
+    fn unknown_keys_in_a_model_file_are_refused() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("m.toml");
+        model().save(&p).unwrap();
+        let text = std::fs::read_to_string(&p).unwrap().replacen("samples_per_cycle", "sample_per_cycle", 1);
+        std::fs::write(&p, text).unwrap();
+        let e = SynergyModel::load(&p).unwrap_err().to_string();
+        assert!(e.contains("unknown field `sample_per_cycle`"), "{e}");
     }
 }
