@@ -32,6 +32,28 @@ pub fn load_control(path: Option<&Path>) -> Result<ControlConfig, ScenarioError>
     Ok(ControlConfig::load(&p)?)
 }
 
+/// The telemetry CSV at `path` (`--log`), refused when it is one of the files the run reads:
+/// the control config, the model (`model`, else the config's), the CPG config, the scene or the
+/// robot config.
+pub fn open_telemetry(
+    path: &Path,
+    cfg: &ControlConfig,
+    model: Option<&Path>,
+) -> Result<control::telemetry::Telemetry, ScenarioError> {
+    let mut inputs: Vec<(String, &Path)> = vec![
+        ("the control config".into(), cfg.path.as_path()),
+        ("the synergy model".into(), model.unwrap_or(&cfg.model)),
+        ("the scene".into(), cfg.scene.as_path()),
+        ("the robot config".into(), cfg.robot.as_path()),
+    ];
+    if let Some(c) = &cfg.cpg {
+        inputs.push(("the CPG config".into(), c.as_path()));
+    }
+    crate::files::check_not_input("--log", path, inputs).map_err(|e| ScenarioError::Invalid(e.to_string()))?;
+    control::telemetry::Telemetry::create(path)
+        .map_err(|source| ScenarioError::Telemetry { path: path.to_path_buf(), source })
+}
+
 /// The CPG config of `cfg` (its `cpg` key, or the built-in defaults) and the name to report it by.
 fn cpg_config(cfg: &ControlConfig) -> Result<(CpgConfig, PathBuf), ScenarioError> {
     Ok(match &cfg.cpg {

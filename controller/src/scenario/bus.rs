@@ -345,10 +345,7 @@ impl Runner<'_> {
         let built = build::generator(&cfg, s.model.as_deref(), 1)?;
         // The telemetry file before the bus: a bad path fails before the robot is powered.
         let telemetry = match &self.telemetry {
-            Some(p) => Some(
-                control::telemetry::Telemetry::create(p)
-                    .map_err(|source| ScenarioError::Telemetry { path: p.clone(), source })?,
-            ),
+            Some(p) => Some(build::open_telemetry(p, &cfg, s.model.as_deref())?),
             None => None,
         };
         let names = robot.joint_names();

@@ -178,10 +178,7 @@ impl Runner<'_> {
             plant = plant.with_hook(Box::new(r));
         }
         let mut tel = match &self.telemetry {
-            Some(p) => Some(
-                control::telemetry::Telemetry::create(p)
-                    .map_err(|source| ScenarioError::Telemetry { path: p.clone(), source })?,
-            ),
+            Some(p) => Some(build::open_telemetry(p, &cfg, s.model.as_deref())?),
             None => None,
         };
         let styles = built.styles();
