@@ -3,5 +3,7 @@
 //!
 //! - [`cpg`]: oscillators, observers, morphing and coupling of the online generator
 //!   (`config/gaits/default-cpg.toml`).
+//! - [`exact`]: fixed-length number arrays (`[min, max]`) that refuse any other length.
 
 pub mod cpg;
+pub mod exact;

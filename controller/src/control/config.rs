@@ -8,6 +8,7 @@
 //! the robot config's own exit state (`faults.shutdown`, `can.shutdown`) disagrees with it.
 
 use std::collections::BTreeMap;
+use std::f64::consts::PI;
 use std::path::{Path, PathBuf};
 
 use serde::Deserialize;
@@ -154,6 +155,14 @@ pub struct Startup {
     pub sit_s: f64,
 }
 
+/// Allowed control rates (`rates.control_hz`), Hz: a servo bus cycle cannot be faster than
+/// 1 kHz, and below 10 Hz the gait is no longer sampled.
+pub const CONTROL_HZ_RANGE: (f64, f64) = (10.0, 1000.0);
+/// Allowed physics rates (`rates.physics_hz`), Hz (MuJoCo time steps from 100 ms to 50 µs).
+pub const PHYSICS_HZ_RANGE: (f64, f64) = (10.0, 20_000.0);
+/// Largest `|scale|` of a `[[joints]]` entry: a channel amplified beyond it is not a gait.
+pub const MAX_JOINT_SCALE: f64 = 10.0;
+
 /// The shortest pose move on hardware (the stand-up over `startup.ramp_s`, the sit over
 /// `startup.sit_s`), s.
 pub const MIN_MOVE_S: f64 = 2.0;
@@ -199,7 +208,7 @@ struct File {
     stand: BTreeMap<String, f64>,
     #[serde(default)]
     sit: BTreeMap<String, f64>,
-    limits: BTreeMap<String, [f64; 2]>,
+    limits: BTreeMap<String, crate::config::exact::Exact<2>>,
     #[serde(default)]
     joints: Vec<JointMap>,
     #[serde(default)]
@@ -282,7 +291,7 @@ impl ControlConfig {
             safety: f.safety,
             stand: f.stand,
             sit: f.sit,
-            limits: f.limits,
+            limits: f.limits.into_iter().map(|(j, r)| (j, r.0)).collect(),
             joints: f.joints,
             feedback: f.feedback,
             behaviour: f.behaviour,
@@ -312,8 +321,15 @@ impl ControlConfig {
                 Err(self.key(k, format!("must be a finite number >= 0, got {v}")))
             }
         };
-        pos("rates.control_hz", self.rates.control_hz)?;
-        pos("rates.physics_hz", self.rates.physics_hz)?;
+        let within = |k: &str, v: f64, (lo, hi): (f64, f64), unit: &str| {
+            if v.is_finite() && (lo..=hi).contains(&v) {
+                Ok(())
+            } else {
+                Err(self.key(k, format!("expected {lo}..={hi} {unit}, got {v}")))
+            }
+        };
+        within("rates.control_hz", self.rates.control_hz, CONTROL_HZ_RANGE, "Hz")?;
+        within("rates.physics_hz", self.rates.physics_hz, PHYSICS_HZ_RANGE, "Hz")?;
         self.substeps()?;
         nonneg("startup.ramp_s", self.startup.ramp_s)?;
         nonneg("startup.gait_fade_s", self.startup.gait_fade_s)?;
@@ -323,6 +339,17 @@ impl ControlConfig {
         pos("safety.max_tilt_rad", self.safety.max_tilt_rad)?;
         if self.safety.fall_ticks == 0 {
             return Err(self.key("safety.fall_ticks", "must be at least 1"));
+        }
+        // The limits first: an inverted range is the limit's fault, not the standing pose's.
+        for (j, &[lo, hi]) in &self.limits {
+            if !(lo.is_finite() && hi.is_finite() && lo <= hi) {
+                return Err(
+                    self.key(format!("limits.{j}"), format!("expected [min, max] with min <= max, got [{lo}, {hi}]"))
+                );
+            }
+            if !self.stand.contains_key(j) {
+                return Err(self.key(format!("stand.{j}"), "missing: every joint in [limits] needs a standing pose"));
+            }
         }
         for (j, &q) in &self.stand {
             if !q.is_finite() {
@@ -335,23 +362,12 @@ impl ControlConfig {
                 return Err(self.key(format!("stand.{j}"), format!("{q} rad is outside limits [{lo}, {hi}]")));
             }
         }
-        for (j, &[lo, hi]) in &self.limits {
-            if !(lo.is_finite() && hi.is_finite() && lo <= hi) {
-                return Err(
-                    self.key(format!("limits.{j}"), format!("expected [min, max] with min <= max, got [{lo}, {hi}]"))
-                );
-            }
-            if !self.stand.contains_key(j) {
-                return Err(self.key(format!("stand.{j}"), "missing: every joint in [limits] needs a standing pose"));
-            }
-        }
         self.validate_sit()?;
         self.feedback.validate().map_err(|(k, r)| self.key(k, r))?;
         self.behaviour.validate(&self.schedule).map_err(|(k, r)| self.key(k, r))?;
         for (i, m) in self.joints.iter().enumerate() {
-            if !(m.scale.is_finite() && m.offset.is_finite()) {
-                return Err(self.key(format!("joints[{i}]"), "scale and offset must be finite"));
-            }
+            within(&format!("joints[{i}].scale"), m.scale, (-MAX_JOINT_SCALE, MAX_JOINT_SCALE), "(dimensionless)")?;
+            within(&format!("joints[{i}].offset"), m.offset, (-PI, PI), "rad")?;
             if !self.stand.contains_key(&m.robot) {
                 return Err(self.key(format!("joints[{i}].robot"), format!("joint '{}' is not in [stand]", m.robot)));
             }
@@ -451,5 +467,28 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(e.contains("`startup.max_start_error_rad`"), "{e}");
+    }
+
+    #[test]
+    fn out_of_range_values_are_refused_naming_the_key() {
+        let (text, p) = shipped();
+        let err = |from: &str, to: &str| {
+            assert!(text.contains(from), "{from}");
+            ControlConfig::parse(&text.replacen(from, to, 1), &p).unwrap_err().to_string()
+        };
+        let e = err("control_hz = 125.0", "control_hz = 1e9");
+        assert!(e.contains("`rates.control_hz`") && e.contains("10..=1000 Hz"), "{e}");
+        let e = err("physics_hz = 500.0", "physics_hz = 1e9");
+        assert!(e.contains("`rates.physics_hz`"), "{e}");
+        let e = err("scale = 1.0", "scale = 1e6");
+        assert!(e.contains("`joints[0].scale`"), "{e}");
+        let e = err("r_knee = [-2.199114857512855, 0.3141592653589793]", "r_knee = [-1.6, 0.0, 1.0]");
+        assert!(e.contains("expected an array of exactly 2 numbers, found 3"), "{e}");
+        // An inverted range blames the limit, not the standing pose inside it.
+        let e = err(
+            "r_knee = [-2.199114857512855, 0.3141592653589793]",
+            "r_knee = [0.3141592653589793, -2.199114857512855]",
+        );
+        assert!(e.contains("`limits.r_knee`") && e.contains("min <= max"), "{e}");
     }
 }
