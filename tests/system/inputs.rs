@@ -62,3 +62,11 @@ fn retarget_over_its_own_clip_is_refused() {
     assert!(err.contains("the clip (--bvh)") && err.contains("refusing"), "{err}");
     assert_eq!(std::fs::read_to_string(&bvh).unwrap(), "HIERARCHY\n");
 }
+
+#[test]
+fn a_scene_of_ten_thousand_robots_is_refused_at_once() {
+    let out = Command::new(BIN).args(["sim", "--robots", "10000", "--duration", "1"]).output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success());
+    assert!(err.contains("--robots: expected 1..=64, found 10000"), "{err}");
+}

@@ -37,6 +37,8 @@ use crate::control::behaviour::ScheduleEvent;
 
 /// Default run length, simulated seconds (the 60 s straight walk).
 pub const DEFAULT_DURATION_S: f64 = 60.0;
+/// Most robots in one simulated run (`--robots`): a MuJoCo scene of more OP3s builds for minutes.
+pub const MAX_ROBOTS: usize = 64;
 /// Default seed (initial oscillator phases, joint noise).
 pub const DEFAULT_SEED: u64 = 1;
 
@@ -179,8 +181,10 @@ impl Scenario {
         if d.is_nan() || d < 0.0 {
             return Err(ScenarioError::Invalid(format!("--duration: expected seconds >= 0, found {d}")));
         }
-        if self.robots == Some(0) {
-            return Err(ScenarioError::Invalid("--robots: expected at least 1, found 0".into()));
+        if let Some(n) = self.robots {
+            if !(1..=MAX_ROBOTS).contains(&n) {
+                return Err(ScenarioError::Invalid(format!("--robots: expected 1..={MAX_ROBOTS}, found {n}")));
+            }
         }
         Ok(())
     }
