@@ -221,8 +221,96 @@ pub fn detect_period(data: &DMatrix<f64>, names: &[String], rate_hz: f64, opts: 
 }
 
 /// Detect gait cycles: period by [`detect_period`], then boundaries where the first-harmonic
-/// phase of the reference channel (sliding one-period window) passes 0 mod 2π.
+/// phase of the reference channel (sliding one-period window) passes 0 mod 2π. A clip too short
+/// for that to find a whole cycle (one cycle of a loop, one cycle and a part) gets its one best
+/// closing cycle from [`short_clip_cycle`].
 pub fn detect_cycles(data: &DMatrix<f64>, names: &[String], rate_hz: f64, opts: &CycleOptions) -> Cycles {
+    let steady = steady_cycles(data, names, rate_hz, opts);
+    if steady.count() > 0 {
+        return steady;
+    }
+    match short_clip_cycle(data, names, rate_hz, opts) {
+        Some((start, period, fit)) => Cycles {
+            period_s: Some(period),
+            periodicity: Some(fit),
+            boundaries: vec![(start * rate_hz).round() as usize, ((start + period) * rate_hz).round() as usize],
+            boundary_times_s: vec![start, start + period],
+            whole: vec![true],
+            reference_channel: steady.reference_channel,
+        },
+        None => steady,
+    }
+}
+
+/// Largest mismatch of a short clip's closing cycle: mean squared difference between the pose at
+/// `t` and at `t + period`, over the overlap, relative to twice the leg channels' variance (0 =
+/// the clip repeats exactly, 1 = unrelated poses).
+pub const MAX_SHORT_CLIP_MISMATCH: f64 = 0.05;
+
+/// One whole cycle in a clip too short for [`detect_cycles`]' sliding window (under about two
+/// cycles): on the [`CycleOptions::period_prefixes`] channels, the lag `L` in the plausible
+/// period range (the overlap of the clip with itself shifted by `L` at least 15 % of `L` and 3
+/// frames) whose mean squared pose difference `x(t + L) − x(t)` is smallest; a clip that is one
+/// cycle of a loop (first and last frames nearly equal) has `L` = its length. Then the cycle
+/// `[t₀, t₀ + L]` whose end poses differ least. `Some((t₀ s, L s, 1 − mismatch))` when the
+/// mismatch is at most [`MAX_SHORT_CLIP_MISMATCH`]. Comparing poses, not one channel's phase,
+/// tells a stride from a step: left and right legs swap after half a stride.
+pub fn short_clip_cycle(
+    data: &DMatrix<f64>,
+    names: &[String],
+    rate_hz: f64,
+    opts: &CycleOptions,
+) -> Option<(f64, f64, f64)> {
+    let rows: Vec<usize> = (0..data.nrows())
+        .filter(|&r| names.get(r).is_some_and(|s| opts.period_prefixes.iter().any(|p| s.starts_with(p.as_str()))))
+        .collect();
+    let mut x = if rows.is_empty() { data.clone() } else { data.select_rows(rows.iter()) };
+    for mut r in x.row_iter_mut() {
+        let m = r.mean();
+        r.add_scalar_mut(-m);
+    }
+    let n = x.ncols();
+    if n < 8 || !(rate_hz.is_finite() && rate_hz > 0.0) {
+        return None;
+    }
+    let var = x.iter().map(|v| v * v).sum::<f64>() / n as f64;
+    if var <= 0.0 {
+        return None;
+    }
+    let diff = |a: usize, b: usize| -> f64 { (0..x.nrows()).map(|r| (x[(r, a)] - x[(r, b)]).powi(2)).sum() };
+    let lmin = ((opts.min_period_s * rate_hz).ceil() as usize).max(2);
+    let lmax = ((opts.max_period_s * rate_hz).floor() as usize).min(n - 1);
+    let usable = |l: usize| l <= n - 1 && (l == n - 1 || (n - l >= 3 && (n - l) as f64 >= 0.15 * l as f64));
+    let mismatch = |l: usize| (0..n - l).map(|t| diff(t, t + l)).sum::<f64>() / (n - l) as f64 / (2.0 * var);
+    let mut best: Option<(usize, f64)> = None;
+    // A loop clip (l = n − 1): its last frame closes onto its first.
+    for l in (lmin..=lmax).filter(|&l| usable(l)) {
+        let m = mismatch(l);
+        if best.is_none_or(|(_, b)| m < b) {
+            best = Some((l, m));
+        }
+    }
+    let (l, m) = best?;
+    if m > MAX_SHORT_CLIP_MISMATCH {
+        return None;
+    }
+    // The period to a fraction of a frame: a parabola through the neighbouring lags (a frame is
+    // 3 % of a stride at 30 frames per second).
+    let mut period = l as f64;
+    if l > lmin && usable(l + 1) {
+        let (a, b, c) = (mismatch(l - 1), m, mismatch(l + 1));
+        let den = a - 2.0 * b + c;
+        if den > 0.0 {
+            period += (0.5 * (a - c) / den).clamp(-0.5, 0.5);
+        }
+    }
+    let t0 = (0..n - l).min_by(|&a, &b| diff(a, a + l).total_cmp(&diff(b, b + l)))?;
+    let t0 = (t0 as f64).min(n as f64 - 1.0 - period).max(0.0);
+    Some((t0 / rate_hz, period / rate_hz, 1.0 - m))
+}
+
+/// [`detect_cycles`] on a clip of several steady cycles.
+fn steady_cycles(data: &DMatrix<f64>, names: &[String], rate_hz: f64, opts: &CycleOptions) -> Cycles {
     let Some((period, val)) = detect_period(data, names, rate_hz, opts) else {
         return Cycles::none();
     };
