@@ -10,7 +10,7 @@ use std::path::{Path, PathBuf};
 
 use crate::bus::{BusError, DeviceInfo, ServoBus};
 use crate::can::config::CanRobotConfig;
-use crate::can::transport::SocketCanTransport;
+use crate::can::transport::{CanTransport, SocketCanTransport};
 use crate::can::MitCanBus;
 use crate::config::{ConfigError, RobotConfig};
 use crate::dynamixel::DynamixelBus;
@@ -228,13 +228,24 @@ fn open_can(cfg: CanRobotConfig, port: Option<&str>) -> Result<OpenedBus, OpenEr
         origin,
         source,
     })?;
-    let mut cfg = cfg;
-    cfg.can.interface = interface.clone();
+    open_can_on(cfg, link, &interface)
+}
+
+/// Starts the MIT-mode CAN robot `cfg` on the transport `link`, which reaches `interface`: what
+/// [`open`] does once the SocketCAN interface is open, for any [`CanTransport`] (e.g. the
+/// in-memory bus of emulated actuators, [`crate::can::transport::MemoryBus`]).
+pub fn open_can_on<T: CanTransport + Send + 'static>(
+    mut cfg: CanRobotConfig,
+    link: T,
+    interface: &str,
+) -> Result<OpenedBus, OpenError> {
+    let robot = cfg.source.clone();
+    cfg.can.interface = interface.to_string();
     let (n, period_s) = (cfg.actuator.len(), cfg.can.control_period_s);
     let mut bus = MitCanBus::new(cfg, link);
     let devices = bus.start().map_err(|source| OpenError::Bus {
         robot,
-        port: interface.clone(),
+        port: interface.to_string(),
         stage: "starting the bus",
         source,
     })?;

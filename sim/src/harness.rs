@@ -30,7 +30,8 @@ struct Robot {
     servo: ServoChain,
     /// Position gain, bias and force range per joint as configured (restored on torque on).
     gains: Vec<[f64; 3]>,
-    torque_on: bool,
+    /// Torque on, per joint (bus order): off means the actuator's gains are zero (limp).
+    torque: Vec<bool>,
     /// Placement (x, y, yaw) for reset.
     placement: [f64; 3],
     /// Collision geoms of this robot (for placing it on the floor at reset).
@@ -127,7 +128,8 @@ impl World {
                         && (model.geom_contype()[g] != 0 || model.geom_conaffinity()[g] != 0)
                 })
                 .collect();
-            robots.push(Robot { map, servo, gains, torque_on: true, placement: [p.x, p.y, p.yaw], collision_geoms });
+            let torque = vec![true; map.joints.len()];
+            robots.push(Robot { map, servo, gains, torque, placement: [p.x, p.y, p.yaw], collision_geoms });
         }
         let n = robots.len();
         let mut world = World {
@@ -215,17 +217,56 @@ impl World {
     }
 
     fn set_torque_of(&mut self, r: usize, on: bool) {
+        for j in 0..self.robots[r].torque.len() {
+            self.set_joint_torque_of(r, j, on);
+        }
+    }
+
+    /// Joint `j` of robot `r` (both checked): its actuator's configured gains, or none (limp).
+    fn set_joint_torque_of(&mut self, r: usize, j: usize, on: bool) {
         let robot = &mut self.robots[r];
-        robot.torque_on = on;
+        robot.torque[j] = on;
+        let (a, g) = (robot.map.joints[j].actuator, robot.gains[j]);
         // SAFETY: only actuator parameters change; no size, index or address table does.
         let model = unsafe { self.data.model_mut() };
-        for (j, g) in robot.map.joints.iter().zip(&robot.gains) {
-            if on {
-                set_actuator(model, j.actuator, g[0], g[1], g[2]);
-            } else {
-                set_actuator(model, j.actuator, 0.0, 0.0, g[2]);
-            }
+        if on {
+            set_actuator(model, a, g[0], g[1], g[2]);
+        } else {
+            set_actuator(model, a, 0.0, 0.0, g[2]);
         }
+    }
+
+    /// Switches the torque of one joint of robot `index` (`joint`: bus order, as
+    /// [`World::joint_names`]) on or off, as one servo's Torque Enable: off, its actuator has no
+    /// gain (it exerts no force from the next physics step: the joint is limp) while the others
+    /// keep theirs; on, the configured gains return (it pulls towards its servo setpoint, so set
+    /// that first, e.g. to the present position, to avoid a jump). No allocation.
+    pub fn set_joint_torque(&mut self, index: usize, joint: usize, on: bool) -> Result<()> {
+        self.check(index)?;
+        let n = self.robots[index].torque.len();
+        if joint >= n {
+            return Err(SimError::Scene(format!("torque: robot {index} has {n} joints, no joint {joint}")));
+        }
+        self.set_joint_torque_of(index, joint, on);
+        Ok(())
+    }
+
+    /// Torque on, per joint of robot `index` (bus order), as set by [`World::set_joint_torque`]
+    /// or the robot's bus (`set_torque`, `safe_state`); `None` for an unknown robot.
+    pub fn joint_torque(&self, index: usize) -> Option<&[bool]> {
+        self.robots.get(index).map(|r| r.torque.as_slice())
+    }
+
+    /// The force of each actuator of robot `index` after the last physics step (bus order,
+    /// bus frame, N·m; 0 for a limp joint): `out` must hold one value per joint. No allocation.
+    pub fn actuator_forces(&self, index: usize, out: &mut [f64]) -> Result<()> {
+        self.check(index)?;
+        let robot = &self.robots[index];
+        let force = self.data.actuator_force();
+        for (j, o) in robot.map.joints.iter().zip(out.iter_mut()) {
+            *o = j.sign * force[j.force_adr];
+        }
+        Ok(())
     }
 
     /// Advances one control tick: every robot's pending targets enter its latency line, then

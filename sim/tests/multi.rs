@@ -75,3 +75,48 @@ fn torque_off_collapses_and_safe_state_holds() {
     }
     assert_eq!(bus.cycle_time(), std::time::Duration::from_millis(8));
 }
+
+#[test]
+fn one_joint_torque_off_is_limp_while_the_others_hold() {
+    let mut w = World::single(common::own_op3()).unwrap();
+    let names = w.joint_names(0).unwrap().to_vec();
+    let n = names.len();
+    let sho = names.iter().position(|n| n == "r_sho_pitch").unwrap();
+    let knee = names.iter().position(|n| n == "r_knee").unwrap();
+    let stand = w.stand_pose(0).unwrap().to_vec();
+    let mut moved = stand.clone();
+    moved[sho] += 0.8;
+    let cmd: Vec<JointCommand> = moved.iter().map(|&p| JointCommand { position: p }).collect();
+    w.bus(0).unwrap().write_targets(&cmd).unwrap();
+    w.run_ticks(125);
+    let mut force = vec![0.0; n];
+    w.actuator_forces(0, &mut force).unwrap();
+    assert!(force[sho].abs() > 0.01, "holding the raised arm takes force: {force:?}");
+    // The arm alone goes limp: no actuator force, it swings down under gravity.
+    w.set_joint_torque(0, sho, false).unwrap();
+    assert_eq!(w.joint_torque(0).unwrap().iter().filter(|&&t| !t).count(), 1);
+    assert!(!w.joint_torque(0).unwrap()[sho]);
+    let mut s = vec![JointState::default(); n];
+    w.bus(0).unwrap().read_states(&mut s).unwrap();
+    let (arm0, knee0) = (s[sho].position, s[knee].position);
+    w.run_ticks(125);
+    w.actuator_forces(0, &mut force).unwrap();
+    w.bus(0).unwrap().read_states(&mut s).unwrap();
+    println!("r_sho_pitch {arm0:.3} → {:.3} rad, r_knee {knee0:.3} → {:.3} rad", s[sho].position, s[knee].position);
+    assert_eq!(force[sho], 0.0, "a limp joint exerts nothing");
+    assert_eq!(s[sho].effort, 0.0, "the bus reads no effort on it either");
+    assert!((s[sho].position - arm0).abs() > 0.2, "the arm fell: {arm0} → {}", s[sho].position);
+    assert!((s[knee].position - knee0).abs() < 0.02, "the knee held: {knee0} → {}", s[knee].position);
+    assert!(force[knee].abs() > 0.01, "the knee still carries the robot");
+    assert!(w.base_state(0).unwrap().tilt() < 0.2, "the robot still stands");
+    // Torque back on: it pulls the arm back up to its setpoint.
+    w.set_joint_torque(0, sho, true).unwrap();
+    w.run_ticks(125);
+    w.bus(0).unwrap().read_states(&mut s).unwrap();
+    assert!((s[sho].position - moved[sho]).abs() < 0.05, "the arm is back: {} vs {}", s[sho].position, moved[sho]);
+    assert!(w.set_joint_torque(0, n, false).is_err(), "a joint past the robot's is an error");
+    assert!(w.set_joint_torque(1, 0, false).is_err(), "no robot 1");
+    // The whole robot's switch sets every joint.
+    w.bus(0).unwrap().set_torque(false).unwrap();
+    assert!(w.joint_torque(0).unwrap().iter().all(|&t| !t));
+}

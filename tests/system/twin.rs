@@ -278,3 +278,159 @@ fn run_walks_the_simulated_op3_about_as_far_as_sim() {
     assert!(d_sim > 0.2, "sim walks: {d_sim}");
     assert!((d_twin - d_sim).abs() < 0.35 * d_sim, "twin {d_twin} m vs sim {d_sim} m");
 }
+
+#[test]
+fn after_sit_then_torque_off_every_servo_is_off_and_every_simulated_joint_limp() {
+    let _turn = common::real_time_turn();
+    let mut twin = common::twin(&["--json"]);
+    let port = twin.port.clone();
+    let robot = robot_file();
+    let out = Command::new(BIN)
+        .args(["run", "--port", &port, "--duration", "4", "--yes", "--json", "--robot"])
+        .arg(robot.path())
+        .output()
+        .unwrap();
+    let (so, se) = (String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
+    assert!(out.status.success(), "{so}\n{se}");
+    let run = json(&so);
+    assert_eq!(run["sequence"]["final_state"], "sit_then_torque_off", "{run}");
+    assert!(run["sequence"]["sat_s"].is_f64(), "it sat down: {run}");
+    // Read back over the bus: every servo's Torque Enable is 0.
+    let te = common::torque_enable(&port, robot.path());
+    assert_eq!(te.len(), 20);
+    assert!(te.iter().all(|&(_, t)| t == 0), "{te:?}");
+    // Let the limp robot settle a little, then the twin's own view: no actuator force anywhere.
+    std::thread::sleep(Duration::from_millis(300));
+    let v = json(&twin.finish());
+    let t = &v["twin"];
+    println!("after the run: {} limp joints; twin {}", t["limp_joints"], t["joints"]);
+    assert_eq!(t["limp_joints"], 20, "{t}");
+    for j in t["joints"].as_array().unwrap() {
+        assert_eq!(j["torque_enable"], false, "{j}");
+        assert_eq!(j["actuator_force_nm"], 0.0, "{j}");
+    }
+    assert_eq!(t["safe_state"]["kind"], "torque_off", "{t}");
+    // Limp, the sitting robot may slump past the fall tilt: only after the torque went off.
+    let off = t["safe_state"]["tick"].as_u64().unwrap();
+    assert!(v["fall_time_s"].as_f64().is_none_or(|f| f >= off as f64 * 0.008), "{v}");
+}
+
+#[test]
+fn one_servo_torque_off_leaves_only_its_joint_limp() {
+    let (mut twin, mut link) = powered_twin(None);
+    tools::torque_all(&mut link, true).unwrap();
+    twin.settle();
+    for _ in 0..125 {
+        twin.step().unwrap();
+    }
+    let names = twin.world().joint_names(0).unwrap().to_vec();
+    let k = names.iter().position(|n| n == "r_sho_pitch").unwrap();
+    let knee = names.iter().position(|n| n == "r_knee").unwrap();
+    let id = twin.twin_report().joints[k].id;
+    assert_eq!(twin.twin_report().limp_joints, 0, "all hold");
+    let (q0, knee0) = (twin.joint_states()[k].position, twin.joint_states()[knee].position);
+    assert_eq!(tools::write_register(&mut link, id, addr::TORQUE_ENABLE, &[0]).unwrap(), 0);
+    twin.settle();
+    for _ in 0..125 {
+        twin.step().unwrap();
+    }
+    let r = twin.twin_report();
+    let (q1, knee1) = (twin.joint_states()[k].position, twin.joint_states()[knee].position);
+    println!("servo {id} (r_sho_pitch) off: {q0:.3} → {q1:.3} rad; r_knee {knee0:.3} → {knee1:.3} rad; {r:?}");
+    assert_eq!(r.limp_joints, 1, "{r:?}");
+    assert!(!r.joints[k].torque_enable && r.joints[k].actuator_force_nm == 0.0, "{:?}", r.joints[k]);
+    let sim_torque = twin.world().joint_torque(0).unwrap();
+    assert!(!sim_torque[k] && sim_torque.iter().filter(|&&t| t).count() == 19, "{sim_torque:?}");
+    assert!(r.joints[knee].actuator_force_nm.abs() > 0.01, "the knee still carries the robot: {:?}", r.joints[knee]);
+    assert!((knee1 - knee0).abs() < 0.02, "the rest holds: r_knee {knee0} → {knee1}");
+    // Over the bus: the limp servo draws no current.
+    let (cur, err) = tools::read_register(&mut link, id, addr::PRESENT_CURRENT, 2).unwrap();
+    assert_eq!((err, i16::from_le_bytes([cur[0], cur[1]])), (0, 0));
+    assert_eq!(r.safe_state, None, "one servo off is no safe state of the robot");
+    // Torque back on: the joint holds again.
+    assert_eq!(tools::write_register(&mut link, id, addr::TORQUE_ENABLE, &[1]).unwrap(), 0);
+    twin.settle();
+    for _ in 0..50 {
+        twin.step().unwrap();
+    }
+    assert_eq!(twin.twin_report().limp_joints, 0);
+    assert!(twin.world().joint_torque(0).unwrap().iter().all(|&t| t));
+}
+
+/// The shipped control config with `changes` (text replacements), its relative paths made
+/// absolute, in a temporary file.
+fn control_with(changes: &[(&str, &str)]) -> tempfile::NamedTempFile {
+    let dir = common::root().join("config/control");
+    let mut text = std::fs::read_to_string(dir.join("default.toml")).unwrap();
+    text = text.replace("\"../", &format!("\"{}/../", dir.display()));
+    for (from, to) in changes {
+        assert!(text.contains(from), "{from}");
+        text = text.replace(from, to);
+    }
+    let mut f = tempfile::NamedTempFile::with_suffix(".toml").unwrap();
+    std::io::Write::write_all(&mut f, text.as_bytes()).unwrap();
+    f
+}
+
+/// A push topples the twin while `run` walks it: the host sees the fall in the OpenCR's IMU,
+/// read over the bus, and commands `safety.on_fall`; the twin measures, in control periods,
+/// from the tick its ground truth meets the same fall criterion (tilt above
+/// `safety.max_tilt_rad` for `safety.fall_ticks` ticks) to the tick the servos' goals and
+/// Torque Enable show the safe state.
+fn fall_through_the_twin(on_fall: &str) -> (serde_json::Value, serde_json::Value, Vec<(u8, u8)>) {
+    let cfg = control_with(&[("on_fall = \"hold\"", &format!("on_fall = \"{on_fall}\""))]);
+    let cfgp = cfg.path().to_str().unwrap();
+    let args = ["--json", "--duration", "30", "--config", cfgp, "--push-at", "6", "--push-ns", "3", "--push-dir", "1,0"];
+    let mut twin = common::twin(&args);
+    let port = twin.port.clone();
+    let robot = robot_file();
+    let out = Command::new(BIN)
+        .args(["run", "--port", &port, "--duration", "20", "--yes", "--json", "--config", cfgp, "--robot"])
+        .arg(robot.path())
+        .output()
+        .unwrap();
+    let (so, se) = (String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
+    assert_eq!(out.status.code(), Some(4), "exit status 4, the robot fell:\n{so}\n{se}");
+    assert!(se.contains("fall: safe state entered at once"), "{se}");
+    let te = common::torque_enable(&port, robot.path());
+    let v = json(&twin.finish());
+    (json(&so), v, te)
+}
+
+fn check_fall(run: &serde_json::Value, twin: &serde_json::Value, on_fall: &str) {
+    let t = &twin["twin"];
+    println!(
+        "on_fall {on_fall}: host fall at {} s (imu {}, max tilt {}); twin fall criterion at tick {}, safe state {}          → {} ticks after it; twin falls {} at {} s",
+        run["fall_time_s"], run["imu"], run["max_tilt_rad"], t["fall_criterion_tick"], t["safe_state"],
+        t["safe_state_after_fall_ticks"], twin["falls"], twin["fall_time_s"]
+    );
+    assert_eq!(run["falls"], 1, "{run}");
+    assert_eq!(run["imu"], "opencr", "the host's tilt came from the OpenCR over the bus: {run}");
+    assert_eq!(run["ended_by"], "all robots safe", "{run}");
+    assert!(run["sequence"]["stop_sequence"].as_str().unwrap().starts_with("fall at"), "{run}");
+    assert!(run["sequence"]["sat_s"].is_null(), "no sit after a fall: {run}");
+    assert!(run["sequence"]["confirmed_s"].as_f64().unwrap() < 6.0, "it walked before the push: {run}");
+    assert_eq!(twin["falls"], 1, "the twin's ground truth fell too: {twin}");
+    assert_eq!(t["safe_state"]["kind"], on_fall, "{t}");
+    let after = t["safe_state_after_fall_ticks"].as_i64().unwrap();
+    assert!(after <= 2, "the safe state reached the servos {after} control periods after the fall criterion");
+}
+
+#[test]
+fn a_fall_while_walking_reaches_torque_off_within_two_cycles() {
+    let _turn = common::real_time_turn();
+    let (run, twin, te) = fall_through_the_twin("torque_off");
+    check_fall(&run, &twin, "torque_off");
+    assert!(te.iter().all(|&(_, t)| t == 0), "safety.on_fall = torque_off, read back: {te:?}");
+    assert_eq!(twin["twin"]["limp_joints"], 20, "{}", twin["twin"]);
+}
+
+#[test]
+fn a_fall_while_walking_reaches_hold_within_two_cycles() {
+    let _turn = common::real_time_turn();
+    let (run, twin, te) = fall_through_the_twin("hold");
+    check_fall(&run, &twin, "hold");
+    // The hold lasts while the program runs; at its exit the robot file's shutdown switches
+    // torque off (`faults.shutdown` agrees with `safety.shutdown`).
+    assert!(te.iter().all(|&(_, t)| t == 0), "{te:?}");
+}

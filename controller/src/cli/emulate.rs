@@ -18,7 +18,9 @@ Physics (--physics): the servos and the OpenCR (ID 200) of the control config's 
 MuJoCo OP3 of its scene and paced to real time. The servos are unpowered until the host writes 1 to the\n\
 OpenCR's register 24; the robot stands (or sits, with a [sit] pose in the control config) and is held until\n\
 the host turns torque on. At the end (--duration, Ctrl-C, SIGTERM) it prints the ground truth: the summary\n\
-of `synergait sim` (with --json, the same JSON).")]
+of `synergait sim` (with --json, the same JSON), and what only the twin sees (JSON key `twin`): each servo's\n\
+Torque Enable and actuator force (a servo with torque off is limp in the simulation, the others hold), the\n\
+tick of the ground-truth fall criterion and since when the servos have been in a safe state (hold or torque off).")]
 pub struct EmulateArgs {
     /// Servo IDs, e.g. `1-20` or `1,3,5-7`.
     #[arg(long, default_value = "1-20", value_name = "LIST")]
@@ -88,6 +90,26 @@ pub struct EmulateArgs {
     /// --physics: push window, s (the impulse as a constant force over it) [default: 0.1].
     #[arg(long, value_name = "SECONDS", requires = "push_at")]
     pub push_window: Option<f64>,
+    /// SCHED_FIFO priority 1..=99 for the emulator (its pty server and, with --physics, the
+    /// paced simulation), as `run --rt-priority` (a clear message if not permitted).
+    #[arg(long, value_name = "PRIO")]
+    pub rt_priority: Option<i32>,
+    /// Lock the emulator's memory (mlockall; a clear message if not permitted).
+    #[arg(long)]
+    pub mlock: bool,
+    /// Pin the emulator to this CPU.
+    #[arg(long, value_name = "CPU")]
+    pub cpu: Option<usize>,
+}
+
+/// Applies the real-time flags before any thread starts (threads inherit the policy), each
+/// report line to stderr.
+fn real_time(args: &EmulateArgs) -> anyhow::Result<()> {
+    let req = crate::control::rt::RtRequest { priority: args.rt_priority, lock_memory: args.mlock, cpu: args.cpu };
+    for line in crate::control::rt::apply(&req).map_err(anyhow::Error::msg)? {
+        eprintln!("emulator: {line}");
+    }
+    Ok(())
 }
 
 /// Run `synergait emulate`.
@@ -118,6 +140,7 @@ pub fn run(args: EmulateArgs) -> anyhow::Result<()> {
         },
         ..ChainOptions::default()
     };
+    real_time(&args)?;
     if args.physics {
         return physics(&args, opts);
     }
@@ -177,13 +200,41 @@ fn physics(args: &EmulateArgs, chain: ChainOptions) -> anyhow::Result<()> {
     for line in &r.notes {
         eprintln!("{line}");
     }
+    let seen = twin.twin_report();
     if args.json {
-        println!("{}", r.to_json());
+        let mut v = r.to_json();
+        if let Some(l) = v.get_mut("loop").and_then(serde_json::Value::as_object_mut) {
+            l.insert("first_overruns".into(), r.summary.timing.first_overruns_json());
+        }
+        if let Some(m) = v.as_object_mut() {
+            m.insert("twin".into(), serde_json::to_value(&seen)?);
+        }
+        println!("{v}");
     } else {
         print!("{}", r.summary);
         for line in r.walk_lines() {
             println!("{line}");
         }
+        for line in twin_lines(&seen) {
+            println!("{line}");
+        }
     }
     Ok(())
+}
+
+/// The twin's own findings as text: the servos' torque and the safe state after a fall.
+#[cfg(feature = "sim")]
+fn twin_lines(t: &crate::scenario::twin::TwinReport) -> Vec<String> {
+    let mut lines =
+        vec![format!("twin: {} of {} joints limp (torque off, no actuator force)", t.limp_joints, t.joints.len())];
+    let safe = match t.safe_state {
+        Some(s) => format!("{:?} since physics tick {}", s.kind, s.tick),
+        None => "none".into(),
+    };
+    let after = t.safe_state_after_fall_ticks.map_or_else(String::new, |d| format!(", {d} ticks after the fall criterion"));
+    lines.push(format!(
+        "twin: fall criterion met at tick {}; safe state at the servos: {safe}{after}",
+        t.fall_criterion_tick.map_or_else(|| "none".to_string(), |k| k.to_string())
+    ));
+    lines
 }

@@ -167,7 +167,7 @@ pub fn run(a: RunArgs) -> anyhow::Result<()> {
     let enter: &(dyn Fn() -> u64 + Sync) = &enter_presses;
     let r = session.run(waits.then_some(enter), err_line)?;
     let printed = match a.json {
-        true => output::out(&format!("{}\n", r.to_json())),
+        true => output::out(&format!("{}\n", json_with_overruns(&r))),
         false => output::out(&r.to_string()),
     };
     if let Some(p) = &a.log {
@@ -190,4 +190,13 @@ pub fn run(a: RunArgs) -> anyhow::Result<()> {
     }
     let sig = fault::stop_signal().map(fault::signal_name);
     output::run_exit(&r, sig)
+}
+
+/// The report's JSON with `loop.first_overruns` (which ticks overran, and by how much).
+fn json_with_overruns(r: &crate::scenario::Report) -> serde_json::Value {
+    let mut v = r.to_json();
+    if let Some(l) = v.get_mut("loop").and_then(serde_json::Value::as_object_mut) {
+        l.insert("first_overruns".into(), r.summary.timing.first_overruns_json());
+    }
+    v
 }

@@ -104,6 +104,26 @@ pub struct TimingStats {
     pub overruns: u64,
     /// Deadlines skipped after an overrun of more than one period.
     pub skipped: u64,
+    /// The first [`FIRST_OVERRUNS`] overruns: the tick whose work ran past its deadline
+    /// (counted in deadlines from the start, 0 = the first tick's) and by how much, s. Where in a run they fall tells start-up
+    /// effects (the first ticks, a phase change) from load on the machine.
+    pub first_overruns: [Option<(u64, f64)>; FIRST_OVERRUNS],
+}
+
+/// Overruns whose tick and lateness [`TimingStats::first_overruns`] keeps.
+pub const FIRST_OVERRUNS: usize = 8;
+
+impl TimingStats {
+    /// [`TimingStats::first_overruns`] as JSON: `[{"tick": k, "late_ms": x}, …]`.
+    pub fn first_overruns_json(&self) -> serde_json::Value {
+        let list: Vec<serde_json::Value> = self
+            .first_overruns
+            .iter()
+            .flatten()
+            .map(|&(tick, late)| serde_json::json!({ "tick": tick, "late_ms": late * 1e3 }))
+            .collect();
+        list.into()
+    }
 }
 
 /// Histogram bin width, s (10 µs).
@@ -127,6 +147,7 @@ pub struct LoopClock {
     work: Histogram,
     overruns: u64,
     skipped: u64,
+    first_overruns: [Option<(u64, f64)>; FIRST_OVERRUNS],
 }
 
 impl LoopClock {
@@ -147,6 +168,7 @@ impl LoopClock {
             work: Histogram::new(BIN_S, RANGE_S),
             overruns: 0,
             skipped: 0,
+            first_overruns: [None; FIRST_OVERRUNS],
         }
     }
 
@@ -166,6 +188,9 @@ impl LoopClock {
         let mut deadline = self.start + self.period.mul_f64(self.k as f64);
         if self.paced {
             if now > deadline {
+                if let Some(slot) = self.first_overruns.get_mut(self.overruns as usize) {
+                    *slot = Some((self.k - 1, (now - deadline).as_secs_f64()));
+                }
                 self.overruns += 1;
                 if now > deadline + self.period {
                     // More than a whole period late: drop the missed deadlines, keep the grid.
@@ -214,6 +239,7 @@ impl LoopClock {
             work_max_s: self.work.max(),
             overruns: self.overruns,
             skipped: self.skipped,
+            first_overruns: self.first_overruns,
         }
     }
 }

@@ -234,9 +234,15 @@ struct Opened {
     messages: Vec<String>,
 }
 
+/// Opens and starts the bus a robot config describes on a port or interface: what
+/// [`Runner::open_bus`] does with [`robot::open`], and the seam [`Runner::open_bus_with`] takes
+/// another in through (e.g. a CAN bus on an in-memory transport).
+pub type BusOpener<'o> =
+    dyn FnMut(RobotBackendConfig, &str) -> Result<robot::OpenedBus, robot::OpenError> + 'o;
+
 /// Opens the bus of `robot` on `port` with the start-pose and confirmation checks (see the
-/// module docs, steps 2–4); `names` are its joints; `stand_only` (`--stand`) needs no
-/// confirmation.
+/// module docs, steps 2–4), starting it with `opener`; `names` are its joints; `stand_only`
+/// (`--stand`) needs no confirmation.
 fn open_robot(
     robot: RobotBackendConfig,
     port: &str,
@@ -244,6 +250,7 @@ fn open_robot(
     cfg: &ControlConfig,
     names: &[String],
     stand_only: bool,
+    opener: &mut BusOpener<'_>,
 ) -> Result<Opened, ScenarioError> {
     let hz = cfg.rates.control_hz;
     let mut messages = Vec::new();
@@ -272,9 +279,10 @@ fn open_robot(
     if !(t.yes || t.terminal || board || stand_only) {
         return Err(no_confirmation());
     }
-    let mut opened = robot::open(robot, Some(port)).map_err(robot_err)?;
+    let mut opened = opener(robot, port).map_err(robot_err)?;
     if can {
-        // Started, holding the present pose: nothing has moved yet.
+        // Started, holding the present pose: nothing has moved yet. A refusal drops the bus,
+        // which runs its shutdown (`can.shutdown`), so the actuators leave motor mode again.
         let mut st = vec![JointState::default(); names.len()];
         opened.bus.read_states(&mut st).map_err(robot_err)?;
         let present: Vec<f64> = st.iter().map(|s| s.position).collect();
@@ -319,6 +327,19 @@ impl Runner<'_> {
     /// (see the module docs); the loop has not run yet. The robot holds its present pose with
     /// torque on — or, for a dry run, its torque stays off.
     pub fn open_bus(&self, target: &BusTarget) -> Result<BusSession<'_>, ScenarioError> {
+        self.open_bus_with(target, &mut |r, port| robot::open(r, Some(port)))
+    }
+
+    /// [`Runner::open_bus`], the bus started by `opener` instead of [`robot::open`] (with the
+    /// robot config and the port or interface): the same checks in the same order — on a CAN
+    /// robot the present pose is read from the bus `opener` returns, and a dry run is refused
+    /// before it is called. A Dynamixel robot's present pose is still read from the serial port
+    /// before `opener` starts it.
+    pub fn open_bus_with(
+        &self,
+        target: &BusTarget,
+        opener: &mut BusOpener<'_>,
+    ) -> Result<BusSession<'_>, ScenarioError> {
         let s = self.scenario;
         s.validate()?;
         let file_cfg = s.control_config()?;
@@ -354,7 +375,7 @@ impl Runner<'_> {
         let names = robot.joint_names();
         let mut messages: Vec<String> = built.warnings.iter().map(|w| format!("warning: {w}")).collect();
         let seq = sequence_config(&cfg, target, s.stand, &robot);
-        let o = open_robot(robot, &port, target, &cfg, &names, s.stand)?;
+        let o = open_robot(robot, &port, target, &cfg, &names, s.stand, opener)?;
         messages.extend(o.messages);
         messages.push(fall_line(&cfg, o.board));
         messages.push(start_line(&cfg, &seq, target.terminal, o.board));

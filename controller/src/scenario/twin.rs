@@ -15,12 +15,16 @@
 //!    Goal Position and Torque Enable are read.
 //! 2. The goals drive the simulated servos: ticks → servo angle → joint angle (robot file) →
 //!    the sim's bus frame (the scene's robot file maps names onto the MJCF). A servo without
-//!    torque (torque off, a hardware error, or servo power off) is limp when no servo has
-//!    torque (the MuJoCo actuators lose their gains); while others hold, it follows its own
-//!    position (it resists motion only within one tick): the sim switches gains per robot.
+//!    torque (torque off, a hardware error, or servo power off) is limp: its MuJoCo actuator
+//!    loses its gains ([`World::set_joint_torque`]), exerts no force, and the joint moves only
+//!    under gravity and contact, while the servos with torque hold. When its torque comes back
+//!    it holds where it is, then follows its goal.
 //! 3. The world steps one control period (with the `--push-at` hook), and the ground truth is
 //!    taken: odometry of the torso ([`crate::control::odometry::Odometry`]), IMU tilt, falls
-//!    (tilt above the control config's `safety.max_tilt_rad` for `safety.fall_ticks` ticks).
+//!    (tilt above the control config's `safety.max_tilt_rad` for `safety.fall_ticks` ticks),
+//!    and whether the servos are in a safe state ([`SafeSeen`]): every servo's torque off, or
+//!    every servo with torque holding still — its goal equal to a present position the twin
+//!    published in the last [`HOLD_HISTORY`] ticks, as the Dynamixel backend's hold writes it.
 //!
 //! The values published in step 1 belong to the wall-clock time of that tick, so a client sees
 //! the robot as it is now, and a goal written during a tick acts from the next one: the bus
@@ -40,6 +44,9 @@
 //! **Report** ([`Twin::report`]): the same [`Report`] as `synergait sim` (its JSON through
 //! [`Report::to_json`]), built from the twin's own ground truth: `ticks` and `duration_s` are
 //! physics ticks and time since the physics started, `wall_time_s` the wall time since then.
+//! [`Twin::twin_report`] adds what only the twin sees ([`TwinReport`], the `twin` key of
+//! `emulate --physics --json`): each servo's Torque Enable and actuator force at the end, and
+//! how many ticks after the ground-truth fall criterion was met the safe state reached the servos.
 //!
 //! Units at this API: seconds, radians, metres; ticks and register units only inside the chain.
 
@@ -78,6 +85,10 @@ pub const HELD_GRAVITY_M_S2: f64 = 9.81;
 
 /// Time before each deadline that the paced loop spins instead of sleeping, s.
 const SPIN_S: f64 = 100e-6;
+
+/// Ticks of published present positions a hold's goals are compared with: the host writes the
+/// positions it read, published one or two ticks before the twin sees its goals.
+pub const HOLD_HISTORY: usize = 3;
 
 /// Errors building or running a twin; each names the file, key or flag at fault.
 #[derive(Debug, thiserror::Error)]
@@ -153,6 +164,55 @@ struct Present {
     current: i16,
 }
 
+/// What safe state the servos are in, as the twin sees them (see the module docs, step 3).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum SafeKind {
+    /// Every servo's torque is off (or its power is).
+    TorqueOff,
+    /// Every servo with torque holds the position it was last read at (at least one has torque).
+    Hold,
+}
+
+/// Since when the servos have been in a safe state without a break.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+pub struct SafeSeen {
+    /// The state when it began (a hold that ends in torque off keeps its start).
+    pub kind: SafeKind,
+    /// Physics tick (of [`World::ticks`]) whose goals first showed it.
+    pub tick: u64,
+}
+
+/// One servo at the end of the twin's run.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct TwinJoint {
+    /// Joint name (robot file).
+    pub name: String,
+    /// Servo ID.
+    pub id: u8,
+    /// Torque Enable as the chain holds it (and servo power on).
+    pub torque_enable: bool,
+    /// Force of its simulated actuator in the last physics step, N·m (0: limp).
+    pub actuator_force_nm: f64,
+}
+
+/// What only the twin sees (the `twin` key of `emulate --physics --json`).
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct TwinReport {
+    /// The ground-truth fall criterion (`safety.max_tilt_rad` exceeded for `safety.fall_ticks`
+    /// consecutive ticks) was first met in this physics tick.
+    pub fall_criterion_tick: Option<u64>,
+    /// The safe state the servos have been in, without a break, up to the end, and since when.
+    pub safe_state: Option<SafeSeen>,
+    /// Physics ticks (control periods) from the fall criterion to the safe state at the servos
+    /// (negative: the host's own estimate crossed first), when both happened.
+    pub safe_state_after_fall_ticks: Option<i64>,
+    /// Joints whose servo has torque off and whose actuator exerts no force.
+    pub limp_joints: usize,
+    /// Every servo, bus order.
+    pub joints: Vec<TwinJoint>,
+}
+
 /// The twin: a MuJoCo world, the emulated chain serving it on a pty, and the ground truth.
 pub struct Twin {
     world: World,
@@ -166,7 +226,12 @@ pub struct Twin {
     goals: Vec<i32>,
     present: Vec<Present>,
     board: BoardReading,
-    sim_torque: bool,
+    sim_torque: Vec<bool>,
+    /// Present positions published in the last [`HOLD_HISTORY`] exchanges (ring, ticks).
+    published: Vec<[i32; HOLD_HISTORY]>,
+    published_n: usize,
+    safe_seen: Option<SafeSeen>,
+    forces: Vec<f64>,
     physics_start: Option<Instant>,
     exchanges: u64,
     odometry: Odometry,
@@ -301,7 +366,11 @@ impl Twin {
             goals: present.iter().map(|p| p.ticks).collect(),
             present,
             board,
-            sim_torque: true,
+            sim_torque: vec![true; n],
+            published: vec![[i32::MIN; HOLD_HISTORY]; n],
+            published_n: 0,
+            safe_seen: None,
+            forces: vec![0.0; n],
             physics_start: None,
             exchanges: 0,
             odometry: Odometry::new(cfg.startup.ramp_s + cfg.startup.gait_fade_s),
@@ -316,7 +385,9 @@ impl Twin {
         twin.sense();
         // Held until the host turns torque on: limp in the sim is irrelevant while frozen, but
         // keep the actuators' state in line with the servos.
-        twin.set_sim_torque(false)?;
+        for i in 0..n {
+            twin.set_sim_torque(i, false)?;
+        }
         twin.exchange();
         Ok(twin)
     }
@@ -386,9 +457,12 @@ impl Twin {
                 self.odometry.update(0.0, &b);
             }
         }
-        if any != self.sim_torque {
-            self.set_sim_torque(any)?;
+        for i in 0..self.links.len() {
+            if self.torque[i] != self.sim_torque[i] {
+                self.set_sim_torque(i, self.torque[i])?;
+            }
         }
+        self.watch_safe_state(any);
         for i in 0..self.links.len() {
             let q = if self.torque[i] {
                 self.links[i].joint.joint_from_servo(ct::ticks_to_rad(self.goals[i]))
@@ -482,9 +556,11 @@ impl Twin {
     fn exchange(&mut self) {
         let mut chain = self.emulator.chain();
         let powered = chain.servos_powered();
-        for ((l, p), (goal, torque)) in
-            self.links.iter().zip(&self.present).zip(self.goals.iter_mut().zip(self.torque.iter_mut()))
-        {
+        let slot = self.published_n % HOLD_HISTORY;
+        self.published_n += 1;
+        let published = self.links.iter().zip(&self.present).zip(self.published.iter_mut());
+        for (((l, p), ring), (goal, torque)) in published.zip(self.goals.iter_mut().zip(self.torque.iter_mut())) {
+            ring[slot] = p.ticks;
             if let Some(s) = chain.servo_mut(l.id) {
                 s.set_present(p.ticks, p.velocity, p.current);
                 *goal = s.get(addr::GOAL_POSITION, 4) as i32;
@@ -548,10 +624,61 @@ impl Twin {
         }
     }
 
-    fn set_sim_torque(&mut self, on: bool) -> Result<(), TwinError> {
-        self.world.bus(0)?.set_torque(on).map_err(|e| TwinError::Sim(e.to_string()))?;
-        self.sim_torque = on;
+    /// Servo `i`'s torque onto its simulated joint.
+    fn set_sim_torque(&mut self, i: usize, on: bool) -> Result<(), TwinError> {
+        self.world.set_joint_torque(0, i, on)?;
+        self.sim_torque[i] = on;
         Ok(())
+    }
+
+    /// After an exchange with the physics running: are the servos in a safe state (see the
+    /// module docs, step 3)? `any`: some servo has torque. Keeps the start of an unbroken one.
+    fn watch_safe_state(&mut self, any: bool) {
+        let hold = any
+            && self.torque.iter().zip(&self.goals).zip(&self.published).all(|((&t, g), p)| !t || p.contains(g));
+        let now = match (any, hold) {
+            (false, _) => Some(SafeKind::TorqueOff),
+            (true, true) => Some(SafeKind::Hold),
+            (true, false) => None,
+        };
+        match now {
+            None => self.safe_seen = None,
+            Some(kind) if self.safe_seen.is_none() => {
+                self.safe_seen = Some(SafeSeen { kind, tick: self.world.ticks() });
+            }
+            Some(_) => {}
+        }
+    }
+
+    /// What only the twin sees, now (see [`TwinReport`]).
+    pub fn twin_report(&self) -> TwinReport {
+        let chain = self.emulator.chain();
+        let powered = chain.servos_powered();
+        let mut forces = self.forces.clone();
+        let _ = self.world.actuator_forces(0, &mut forces);
+        let joints: Vec<TwinJoint> = self
+            .links
+            .iter()
+            .zip(&forces)
+            .map(|(l, &f)| TwinJoint {
+                name: l.joint.name.clone(),
+                id: l.id,
+                torque_enable: powered && chain.servo(l.id).is_some_and(|s| s.torque_on()),
+                actuator_force_nm: f,
+            })
+            .collect();
+        drop(chain);
+        let fall = self.robot.fall_tick;
+        TwinReport {
+            fall_criterion_tick: fall,
+            safe_state: self.safe_seen,
+            safe_state_after_fall_ticks: match (fall, self.safe_seen) {
+                (Some(f), Some(s)) => Some(s.tick as i64 - f as i64),
+                _ => None,
+            },
+            limp_joints: joints.iter().filter(|j| !j.torque_enable && j.actuator_force_nm == 0.0).count(),
+            joints,
+        }
     }
 }
 

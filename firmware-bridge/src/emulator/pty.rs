@@ -70,6 +70,14 @@ fn open_pty() -> std::io::Result<(OwnedFd, OwnedFd, PathBuf)> {
     Ok((master, slave, PathBuf::from(path)))
 }
 
+/// A new pseudo-terminal pair in raw mode (bytes pass unchanged, no echo): its master side, its
+/// slave side and the slave's path (`/dev/pts/N`). Both close on exec; pass the slave as a child
+/// process's stdin (`Stdio::from`) to give it a terminal, and write to the master what a person
+/// would type (e.g. `b"\n"` for Enter).
+pub fn terminal_pair() -> Result<(OwnedFd, OwnedFd, PathBuf), PtyError> {
+    open_pty().map_err(PtyError::Open)
+}
+
 impl Emulator {
     /// Create the pty and start serving `opts` on it.
     pub fn spawn(opts: ChainOptions) -> Result<Self, PtyError> {
