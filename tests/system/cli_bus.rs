@@ -200,7 +200,11 @@ fn run_on_a_terminal_waits_for_enter_before_the_gait() {
         false
     };
     let waiting = "standing: press Enter (or the Start button) to walk";
-    assert!(until(&rx, &mut seen, waiting, Duration::from_secs(20)), "no wait for Enter on {}:\n{seen:#?}", tty.display());
+    assert!(
+        until(&rx, &mut seen, waiting, Duration::from_secs(20)),
+        "no wait for Enter on {}:\n{seen:#?}",
+        tty.display()
+    );
     assert!(seen.iter().any(|l| l.contains("then wait for Enter or the Start button")), "{seen:#?}");
     // It waits: nothing about walking for 1.5 s.
     assert!(!until(&rx, &mut seen, "walking", Duration::from_millis(1500)), "walked without Enter:\n{seen:#?}");
@@ -314,7 +318,8 @@ mod can {
     }
 
     fn target(cfg: &tempfile::NamedTempFile) -> (Scenario, BusTarget) {
-        let s = Scenario { control: Some(cfg.path().to_path_buf()), duration_s: 2.5, stand: true, ..Scenario::default() };
+        let s =
+            Scenario { control: Some(cfg.path().to_path_buf()), duration_s: 2.5, stand: true, ..Scenario::default() };
         let t = BusTarget { robot: Some(PathBuf::from(ROBOT)), port: Some("memory0".into()), ..BusTarget::default() };
         (s, t)
     }

@@ -231,7 +231,8 @@ fn twin_lines(t: &crate::scenario::twin::TwinReport) -> Vec<String> {
         Some(s) => format!("{:?} since physics tick {}", s.kind, s.tick),
         None => "none".into(),
     };
-    let after = t.safe_state_after_fall_ticks.map_or_else(String::new, |d| format!(", {d} ticks after the fall criterion"));
+    let after =
+        t.safe_state_after_fall_ticks.map_or_else(String::new, |d| format!(", {d} ticks after the fall criterion"));
     lines.push(format!(
         "twin: fall criterion met at tick {}; safe state at the servos: {safe}{after}",
         t.fall_criterion_tick.map_or_else(|| "none".to_string(), |k| k.to_string())

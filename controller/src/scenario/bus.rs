@@ -237,8 +237,7 @@ struct Opened {
 /// Opens and starts the bus a robot config describes on a port or interface: what
 /// [`Runner::open_bus`] does with [`robot::open`], and the seam [`Runner::open_bus_with`] takes
 /// another in through (e.g. a CAN bus on an in-memory transport).
-pub type BusOpener<'o> =
-    dyn FnMut(RobotBackendConfig, &str) -> Result<robot::OpenedBus, robot::OpenError> + 'o;
+pub type BusOpener<'o> = dyn FnMut(RobotBackendConfig, &str) -> Result<robot::OpenedBus, robot::OpenError> + 'o;
 
 /// Opens the bus of `robot` on `port` with the start-pose and confirmation checks (see the
 /// module docs, steps 2–4), starting it with `opener`; `names` are its joints; `stand_only`

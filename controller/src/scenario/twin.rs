@@ -24,7 +24,8 @@
 //!    (tilt above the control config's `safety.max_tilt_rad` for `safety.fall_ticks` ticks),
 //!    and whether the servos are in a safe state ([`SafeSeen`]): every servo's torque off, or
 //!    every servo with torque holding still — its goal equal to a present position the twin
-//!    published in the last [`HOLD_HISTORY`] ticks, as the Dynamixel backend's hold writes it.
+//!    published in the last [`HOLD_HISTORY`] ticks, as the Dynamixel backend's hold writes it,
+//!    and unchanged since.
 //!
 //! The values published in step 1 belong to the wall-clock time of that tick, so a client sees
 //! the robot as it is now, and a goal written during a tick acts from the next one: the bus
@@ -204,8 +205,12 @@ pub struct TwinReport {
     pub fall_criterion_tick: Option<u64>,
     /// The safe state the servos have been in, without a break, up to the end, and since when.
     pub safe_state: Option<SafeSeen>,
-    /// Physics ticks (control periods) from the fall criterion to the safe state at the servos
-    /// (negative: the host's own estimate crossed first), when both happened.
+    /// `safe_state.tick − fall_criterion_tick`, when both happened. The state at the end of
+    /// physics tick `j` is the robot at the wall time the next tick's exchange publishes it (the
+    /// first moment a host can read the fall); goals seen at tick `p`'s watch arrived during the
+    /// control period before it. So a value `n` means the safe state reached the servos between
+    /// `n − 1` and `n` control periods after the fall became readable on the bus (1: within the
+    /// first period, the fastest possible; 0 or less: the host's own estimate crossed first).
     pub safe_state_after_fall_ticks: Option<i64>,
     /// Joints whose servo has torque off and whose actuator exerts no force.
     pub limp_joints: usize,
@@ -231,6 +236,8 @@ pub struct Twin {
     published: Vec<[i32; HOLD_HISTORY]>,
     published_n: usize,
     safe_seen: Option<SafeSeen>,
+    /// The goals a hold began with.
+    held_goals: Vec<i32>,
     forces: Vec<f64>,
     physics_start: Option<Instant>,
     exchanges: u64,
@@ -370,6 +377,7 @@ impl Twin {
             published: vec![[i32::MIN; HOLD_HISTORY]; n],
             published_n: 0,
             safe_seen: None,
+            held_goals: vec![0; n],
             forces: vec![0.0; n],
             physics_start: None,
             exchanges: 0,
@@ -634,8 +642,19 @@ impl Twin {
     /// After an exchange with the physics running: are the servos in a safe state (see the
     /// module docs, step 3)? `any`: some servo has torque. Keeps the start of an unbroken one.
     fn watch_safe_state(&mut self, any: bool) {
+        let held = self.safe_seen.is_some_and(|s| s.kind == SafeKind::Hold);
+        // A hold begins with goals at recently published positions, and lasts while they stay.
         let hold = any
-            && self.torque.iter().zip(&self.goals).zip(&self.published).all(|((&t, g), p)| !t || p.contains(g));
+            && self
+                .torque
+                .iter()
+                .zip(&self.goals)
+                .zip(&self.published)
+                .zip(&self.held_goals)
+                .all(|(((&t, g), p), h)| !t || if held { g == h } else { p.contains(g) });
+        if hold && !held {
+            self.held_goals.copy_from_slice(&self.goals);
+        }
         let now = match (any, hold) {
             (false, _) => Some(SafeKind::TorqueOff),
             (true, true) => Some(SafeKind::Hold),
