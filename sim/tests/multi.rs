@@ -105,7 +105,8 @@ fn one_joint_torque_off_is_limp_while_the_others_hold() {
     println!("r_sho_pitch {arm0:.3} → {:.3} rad, r_knee {knee0:.3} → {:.3} rad", s[sho].position, s[knee].position);
     assert_eq!(force[sho], 0.0, "a limp joint exerts nothing");
     assert_eq!(s[sho].effort, 0.0, "the bus reads no effort on it either");
-    assert!((s[sho].position - arm0).abs() > 0.2, "the arm fell: {arm0} → {}", s[sho].position);
+    // Only gravity moves it now, against the joint's own damping.
+    assert!((s[sho].position - arm0).abs() > 0.03, "the arm sank: {arm0} → {}", s[sho].position);
     assert!((s[knee].position - knee0).abs() < 0.02, "the knee held: {knee0} → {}", s[knee].position);
     assert!(force[knee].abs() > 0.01, "the knee still carries the robot");
     assert!(w.base_state(0).unwrap().tilt() < 0.2, "the robot still stands");

@@ -72,7 +72,8 @@ pub fn apply(req: &RtRequest) -> Result<Vec<String>, String> {
         if req.lock_memory {
             // SAFETY: plain syscall wrapper.
             if unsafe { sys::mlockall(sys::MCL_CURRENT | sys::MCL_FUTURE) } == 0 {
-                report.push("memory: locked (mlockall)".to_string());
+                prefault_stack();
+                report.push(format!("memory: locked (mlockall; {} KiB of stack prefaulted)", PREFAULT_STACK / 1024));
             } else {
                 report.push(why("memory locking", "needs CAP_IPC_LOCK or a larger memlock limit (ulimit -l)"));
             }
@@ -95,6 +96,22 @@ pub fn apply(req: &RtRequest) -> Result<Vec<String>, String> {
         }
     }
     Ok(report)
+}
+
+/// Stack the calling thread (the loop's) touches once its memory is locked, bytes: with
+/// `MCL_FUTURE` a page is locked when first touched, so the loop's deeper calls later do not
+/// fault inside a tick.
+pub const PREFAULT_STACK: usize = 256 * 1024;
+
+/// Touches [`PREFAULT_STACK`] bytes of the calling thread's stack, one write per page.
+#[cfg(target_os = "linux")]
+#[inline(never)]
+fn prefault_stack() {
+    let mut buf = [0u8; PREFAULT_STACK];
+    for b in buf.iter_mut().step_by(4096) {
+        *b = 1;
+    }
+    std::hint::black_box(&mut buf);
 }
 
 #[cfg(test)]
