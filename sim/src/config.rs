@@ -4,8 +4,10 @@
 //! MJCF joint and actuator names, direction sign and zero offset, the standing pose, the IMU, the
 //! feet and servo parameters. See `config/robots/op3-sim.toml` and `config/robots/menagerie-op3-sim.toml`.
 //!
-//! A **scene config** sets the physics and control periods and places robots. See
-//! `config/scenes/op3.toml`.
+//! A **scene config** sets the physics and control periods, places robots (each with an optional
+//! `task` table the controller reads) and static obstacles, and may carry a `[scene]` table saying
+//! what the scene is and measures (also read by the controller). See `config/scenes/op3.toml` and
+//! `config/scenes/crowd.toml`.
 
 use std::path::{Path, PathBuf};
 
@@ -288,9 +290,61 @@ pub struct Placement {
     pub y: f64,
     /// Heading about world Z, radians.
     pub yaw: f64,
+    /// The robot's `task` table, as written (the controller parses it); `None`: no task.
+    pub task: Option<toml::Value>,
 }
 
-/// A scene: periods, integrator, robots.
+/// The shape of a static obstacle (metres).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum ObstacleShape {
+    /// An upright cylinder standing on the floor.
+    Cylinder {
+        /// Radius, m.
+        radius: f64,
+        /// Height, m.
+        height: f64,
+    },
+    /// A box standing on the floor, `size` = full edge lengths along its own x, y, z, m.
+    Box {
+        /// Edge lengths, m.
+        size: [f64; 3],
+    },
+}
+
+/// A static obstacle on the floor: built into the scene as a collision geom of the world body
+/// (it collides with the robots, like the floor). World frame, metres and radians.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ObstacleConfig {
+    /// Shape and size.
+    pub shape: ObstacleShape,
+    /// Centre X, m.
+    pub x: f64,
+    /// Centre Y, m.
+    pub y: f64,
+    /// Rotation about world Z, rad.
+    pub yaw: f64,
+}
+
+impl ObstacleConfig {
+    /// Radius of the circle on the floor that holds the obstacle's footprint, m (a cylinder's
+    /// radius, a box's half diagonal in the floor plane).
+    pub fn footprint_radius(&self) -> f64 {
+        match self.shape {
+            ObstacleShape::Cylinder { radius, .. } => radius,
+            ObstacleShape::Box { size } => 0.5 * size[0].hypot(size[1]),
+        }
+    }
+
+    /// Height, m.
+    pub fn height(&self) -> f64 {
+        match self.shape {
+            ObstacleShape::Cylinder { height, .. } => height,
+            ObstacleShape::Box { size } => size[2],
+        }
+    }
+}
+
+/// A scene: periods, integrator, robots, obstacles.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SceneConfig {
     /// Physics time step, seconds (default 0.002).
@@ -301,6 +355,17 @@ pub struct SceneConfig {
     pub integrator: Integrator,
     /// The robots, index = robot index in the harness.
     pub robots: Vec<Placement>,
+    /// Static obstacles (world-body collision geoms named `obstacle{k}`).
+    pub obstacles: Vec<ObstacleConfig>,
+    /// Robots collide with each other (robot `i`'s collision geoms get contact bit `2 + i mod 30`,
+    /// see [`crate::contacts`]); false (the default): robots pass through each other and only
+    /// touch the floor and the obstacles.
+    pub robot_collisions: bool,
+    /// The `[scene]` table as written (what the scene is and measures; the controller parses
+    /// it); `None`: the file has none.
+    pub scene: Option<toml::Value>,
+    /// The file this scene was loaded from (`None`: built in code).
+    pub path: Option<PathBuf>,
 }
 
 #[derive(Deserialize)]
@@ -312,6 +377,23 @@ struct SceneFile {
     #[serde(default)]
     robot: Vec<PlacementFile>,
     grid: Option<GridFile>,
+    #[serde(default)]
+    obstacle: Vec<ObstacleFile>,
+    robot_collisions: Option<bool>,
+    scene: Option<toml::Value>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ObstacleFile {
+    shape: String,
+    radius: Option<f64>,
+    height: Option<f64>,
+    size: Option<[f64; 3]>,
+    x: f64,
+    y: f64,
+    #[serde(default)]
+    yaw: f64,
 }
 
 #[derive(Deserialize)]
@@ -324,6 +406,7 @@ struct PlacementFile {
     y: f64,
     #[serde(default)]
     yaw: f64,
+    task: Option<toml::Value>,
 }
 
 #[derive(Deserialize)]
@@ -332,6 +415,46 @@ struct GridFile {
     config: String,
     count: usize,
     spacing: f64,
+}
+
+/// Checks and converts `[[obstacle]]` entry `k` of the scene file `path`.
+fn obstacle(path: &Path, k: usize, o: &ObstacleFile) -> Result<ObstacleConfig> {
+    let key = |n: &str| format!("obstacle[{k}].{n}");
+    let size_ok = |v: f64| v.is_finite() && v > 0.0;
+    for (n, v) in [("x", o.x), ("y", o.y), ("yaw", o.yaw)] {
+        if !v.is_finite() {
+            return Err(field(path, key(n), "must be finite"));
+        }
+    }
+    let shape = match o.shape.as_str() {
+        "cylinder" => {
+            if o.size.is_some() {
+                return Err(field(path, key("size"), "a cylinder has `radius` and `height`, not `size`"));
+            }
+            let radius = o.radius.ok_or_else(|| field(path, key("radius"), "a cylinder needs `radius` (m)"))?;
+            let height = o.height.ok_or_else(|| field(path, key("height"), "a cylinder needs `height` (m)"))?;
+            for (n, v) in [("radius", radius), ("height", height)] {
+                if !size_ok(v) {
+                    return Err(field(path, key(n), format!("expected metres > 0, found {v}")));
+                }
+            }
+            ObstacleShape::Cylinder { radius, height }
+        }
+        "box" => {
+            for (n, v) in [("radius", o.radius), ("height", o.height)] {
+                if v.is_some() {
+                    return Err(field(path, key(n), "a box has `size = [sx, sy, sz]`, not `radius` or `height`"));
+                }
+            }
+            let size = o.size.ok_or_else(|| field(path, key("size"), "a box needs `size = [sx, sy, sz]` (m)"))?;
+            if let Some(v) = size.iter().find(|v| !size_ok(**v)) {
+                return Err(field(path, key("size"), format!("expected edge lengths in metres > 0, found {v}")));
+            }
+            ObstacleShape::Box { size }
+        }
+        other => return Err(field(path, key("shape"), format!("expected \"cylinder\" or \"box\", found \"{other}\""))),
+    };
+    Ok(ObstacleConfig { shape, x: o.x, y: o.y, yaw: o.yaw })
 }
 
 /// Default physics step, seconds.
@@ -354,6 +477,7 @@ impl SceneConfig {
                 x: (i % side) as f64 * spacing,
                 y: (i / side) as f64 * spacing,
                 yaw: 0.0,
+                task: None,
             })
             .collect();
         Self {
@@ -361,6 +485,10 @@ impl SceneConfig {
             control_dt: DEFAULT_CONTROL_DT,
             integrator: Integrator::Implicitfast,
             robots,
+            obstacles: Vec::new(),
+            robot_collisions: false,
+            scene: None,
+            path: None,
         }
     }
 
@@ -371,14 +499,32 @@ impl SceneConfig {
         let f: SceneFile =
             toml::from_str(&text).map_err(|source| SimError::Toml { path: path.to_path_buf(), source })?;
         let mut robots = Vec::new();
-        for p in &f.robot {
+        for (i, p) in f.robot.into_iter().enumerate() {
             let robot = RobotConfig::load(resolve(path, &p.config))?;
             for (n, v) in [("x", p.x), ("y", p.y), ("yaw", p.yaw)] {
                 if !v.is_finite() {
-                    return Err(field(path, format!("robot.{n}"), "must be finite"));
+                    return Err(field(path, format!("robot[{i}].{n}"), "must be finite"));
                 }
             }
-            robots.push(Placement { robot, x: p.x, y: p.y, yaw: p.yaw });
+            if let Some(t) = &p.task {
+                if !t.is_table() {
+                    return Err(field(
+                        path,
+                        format!("robot[{i}].task"),
+                        "expected a table, e.g. `task = { goals = [[4.0, 0.0]] }`",
+                    ));
+                }
+            }
+            robots.push(Placement { robot, x: p.x, y: p.y, yaw: p.yaw, task: p.task });
+        }
+        let mut obstacles = Vec::with_capacity(f.obstacle.len());
+        for (k, o) in f.obstacle.iter().enumerate() {
+            obstacles.push(obstacle(path, k, o)?);
+        }
+        if let Some(s) = &f.scene {
+            if !s.is_table() {
+                return Err(field(path, "scene", "expected a table `[scene]`"));
+            }
         }
         if let Some(g) = &f.grid {
             if !(g.spacing.is_finite() && g.spacing > 0.0) {
@@ -395,6 +541,10 @@ impl SceneConfig {
             control_dt: f.control_dt.unwrap_or(DEFAULT_CONTROL_DT),
             integrator: f.integrator.unwrap_or(Integrator::Implicitfast),
             robots,
+            obstacles,
+            robot_collisions: f.robot_collisions.unwrap_or(false),
+            scene: f.scene,
+            path: Some(path.to_path_buf()),
         };
         cfg.substeps().map_err(|e| field(path, "control_dt", e.to_string()))?;
         Ok(cfg)

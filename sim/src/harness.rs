@@ -48,6 +48,9 @@ pub struct World {
     control_dt: f64,
     ticks: u64,
     mjcf: String,
+    /// Per geom: the robot index, `robots + k` for obstacle `k`, or -1 (see [`crate::contacts`]).
+    geom_entity: Vec<i32>,
+    obstacles: usize,
 }
 
 impl std::fmt::Debug for World {
@@ -130,6 +133,7 @@ impl World {
             robots.push(Robot { map, servo, gains, torque_on: true, placement: [p.x, p.y, p.yaw], collision_geoms });
         }
         let n = robots.len();
+        let geom_entity = geom_entities(&mut model, &robots, cfg);
         let mut world = World {
             data: MjData::new(Box::new(model)),
             robots,
@@ -140,6 +144,8 @@ impl World {
             control_dt: cfg.control_dt,
             ticks: 0,
             mjcf,
+            geom_entity,
+            obstacles: cfg.obstacles.len(),
         };
         world.reset();
         Ok(world)
@@ -265,6 +271,16 @@ impl World {
     /// Number of robots.
     pub fn robot_count(&self) -> usize {
         self.robots.len()
+    }
+
+    /// Number of static obstacles in the scene (`[[obstacle]]`).
+    pub fn obstacle_count(&self) -> usize {
+        self.obstacles
+    }
+
+    /// Per geom: the robot index, `robot_count + k` for obstacle `k`, or -1.
+    pub(crate) fn geom_entities(&self) -> &[i32] {
+        &self.geom_entity
     }
 
     /// The servo bus of robot `index` (borrows the world until dropped).
@@ -513,6 +529,41 @@ impl World {
 
 /// `mjSTATE_FULLPHYSICS` (time, qpos, qvel, act, history, plugin state).
 const FULL_PHYSICS: u32 = mujoco_rs::mujoco_c::mjtState::mjSTATE_FULLPHYSICS as u32;
+
+/// The geom → robot/obstacle table of [`crate::contacts`]; with `robot_collisions`, also gives
+/// every robot's collision geoms its own contact bit and an affinity for the other robots'.
+fn geom_entities(model: &mut MjModel, robots: &[Robot], cfg: &SceneConfig) -> Vec<i32> {
+    let ngeom = model.ffi().ngeom as usize;
+    let mut entity = vec![-1i32; ngeom];
+    for (r, robot) in robots.iter().enumerate() {
+        for &g in &robot.collision_geoms {
+            entity[g] = r as i32;
+        }
+    }
+    for k in 0..cfg.obstacles.len() {
+        if let Some(g) = model.name_to_id(MjtObjBase::mjOBJ_GEOM, &crate::scene::obstacle_geom_name(k)) {
+            entity[g] = (robots.len() + k) as i32;
+        }
+    }
+    if cfg.robot_collisions && robots.len() > 1 {
+        for (r, robot) in robots.iter().enumerate() {
+            let (bit, others) = (crate::contacts::robot_bit(r), crate::contacts::other_robot_bits(r, robots.len()));
+            for &g in &robot.collision_geoms {
+                let b = model.geom_bodyid()[g] as usize;
+                // SAFETY: contact bits only; no size, index or address table changes. The
+                // bodies' OR of their geoms' bits (the broad phase's filter) follows.
+                unsafe {
+                    let mm = model.ffi_mut();
+                    *mm.geom_contype.add(g) |= bit;
+                    *mm.geom_conaffinity.add(g) |= others;
+                    *mm.body_contype.add(b) |= bit;
+                    *mm.body_conaffinity.add(b) |= others;
+                }
+            }
+        }
+    }
+    entity
+}
 
 fn set_actuator(model: &mut MjModel, a: usize, kp: f64, kv: f64, torque_limit: f64) {
     // SAFETY: changes parameter values only, never sizes or indices.

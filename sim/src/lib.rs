@@ -2,6 +2,7 @@
 //!
 //! - [`config`]: robot configs (joint-name map onto an MJCF model) and scene configs (TOML).
 //! - [`scene`]: builds one MJCF scene with a floor and N prefixed robot copies.
+//! - [`contacts`]: robot–robot and robot–obstacle body contacts, counted as collisions.
 //! - [`model`]: resolves a robot's names to MuJoCo indices once.
 //! - [`servo`]: servo model (bus latency, velocity limit, position limits).
 //! - [`sensors`]: IMU, foot contacts, ground truth.
@@ -22,6 +23,7 @@
 #![warn(missing_docs)]
 
 pub mod config;
+pub mod contacts;
 pub mod error;
 pub mod harness;
 pub mod hook;
@@ -35,7 +37,9 @@ pub mod servo;
 #[cfg(feature = "viewer")]
 pub mod viewer;
 
-pub use config::{ImuSource, Integrator, JointConfig, Placement, RobotConfig, SceneConfig, ServoConfig};
+pub use config::{
+    ImuSource, Integrator, JointConfig, ObstacleConfig, ObstacleShape, Placement, RobotConfig, SceneConfig, ServoConfig,
+};
 pub use error::{Result, SimError};
 pub use harness::{RobotBus, World};
 pub use hook::{HookFlow, Hooks, TickHook};

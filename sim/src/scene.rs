@@ -8,11 +8,17 @@
 //!
 //! The scene's `<option>` (time step = `physics_dt`, integrator) applies; `<option>`, lights and
 //! floors inside the robot files are not used. Robots of the project model do not collide with
-//! each other (contype/conaffinity), only with the floor.
+//! each other (contype/conaffinity), only with the floor, unless the scene sets
+//! `robot_collisions = true` (the harness then sets per-robot contact bits, see
+//! [`crate::contacts`]).
+//!
+//! Obstacles (`[[obstacle]]`) are static geoms of the world body named `obstacle{k}` (see
+//! [`obstacle_geom_name`]), standing on the floor, with `contype = conaffinity = 1` like the
+//! floor, so every robot collides with them.
 
 use std::fmt::Write as _;
 
-use crate::config::{ImuSource, SceneConfig};
+use crate::config::{ImuSource, ObstacleShape, SceneConfig};
 
 /// Name prefix of robot `index` in the generated scene (`"r0/"`, `"r1/"`, ...).
 pub fn robot_prefix(index: usize) -> String {
@@ -22,6 +28,11 @@ pub fn robot_prefix(index: usize) -> String {
 /// Names of the IMU sensors the harness adds for robots with [`ImuSource::Site`]
 /// (without prefix): framequat, gyro, accelerometer.
 pub const GENERATED_IMU_SENSORS: [&str; 3] = ["synergait_imu_quat", "synergait_imu_gyro", "synergait_imu_accel"];
+
+/// Name of obstacle `k`'s geom in the generated scene.
+pub fn obstacle_geom_name(k: usize) -> String {
+    format!("obstacle{k}")
+}
 
 fn escape(s: &str) -> String {
     s.replace('&', "&amp;").replace('"', "&quot;").replace('<', "&lt;").replace('>', "&gt;")
@@ -54,6 +65,23 @@ pub fn scene_mjcf(cfg: &SceneConfig) -> String {
         x,
         "    <geom name=\"floor\" type=\"plane\" size=\"0 0 0.05\" contype=\"1\" conaffinity=\"1\" rgba=\"0.3 0.35 0.4 1\"/>"
     );
+    for (k, o) in cfg.obstacles.iter().enumerate() {
+        let name = obstacle_geom_name(k);
+        let (kind, size) = match o.shape {
+            ObstacleShape::Cylinder { radius, height } => ("cylinder", format!("{radius:e} {:e}", 0.5 * height)),
+            ObstacleShape::Box { size } => {
+                ("box", format!("{:e} {:e} {:e}", 0.5 * size[0], 0.5 * size[1], 0.5 * size[2]))
+            }
+        };
+        let _ = writeln!(
+            x,
+            "    <geom name=\"{name}\" type=\"{kind}\" size=\"{size}\" pos=\"{:e} {:e} {:e}\" euler=\"0 0 {:e}\" contype=\"1\" conaffinity=\"1\" rgba=\"0.75 0.45 0.2 1\"/>",
+            o.x,
+            o.y,
+            0.5 * o.height(),
+            o.yaw
+        );
+    }
     for (i, p) in cfg.robots.iter().enumerate() {
         let k = files.iter().position(|f| *f == p.robot.mjcf.as_path()).unwrap_or(0);
         let prefix = robot_prefix(i);

@@ -260,7 +260,7 @@ fn frequency_edit_moves_omega0_smoothly() {
 #[test]
 fn invalid_and_not_live_edits_are_rejected_and_the_run_goes_on_unchanged() {
     let base = run(&[]);
-    let o = run(&[(false, "alpha = 2.0", "alpha = -1.0")]);
+    let o = run(&[(false, "alpha = 40.0", "alpha = -1.0")]);
     assert_ran_through(&o);
     let msgs: Vec<String> = o
         .events
@@ -290,7 +290,7 @@ fn invalid_and_not_live_edits_are_rejected_and_the_run_goes_on_unchanged() {
             &["coupling.topology", "cpg.toml", "cannot change while running", "coupling.strength"],
         ),
         (true, V, "max_velocity_rad_s = -1.0", &["safety.max_velocity_rad_s", "control.toml"]),
-        (false, "strength = 12.0", "strength = 500.0", &["coupling.strength", "cpg.toml", "[0, 100]"]),
+        (false, "strength = 16.0", "strength = 500.0", &["coupling.strength", "cpg.toml", "[0, 100]"]),
         (
             true,
             "r_hip_roll = [-0.9424777960769379, 0.9424777960769379]",
@@ -387,7 +387,7 @@ fn tightened_joint_limit_moves_in_without_a_target_jump() {
 #[test]
 fn coupling_strength_edit_locks_robots_without_a_target_jump() {
     // Two robots, coupling configured off (strength 0), switched on live at EDIT_TICK.
-    let off = [(false, "strength = 12.0", "strength = 0.0")];
+    let off = [(false, "strength = 16.0", "strength = 0.0")];
     let ticks = 1500; // 12 s
     let base = run_with(&[], &off, Some(2), ticks);
     let o = run_with(&[(false, "strength = 0.0", "strength = 12.0")], &off, Some(2), ticks);

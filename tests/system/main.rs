@@ -17,6 +17,7 @@ mod cpg_cli;
 mod cpg_observe;
 mod pattern;
 mod retarget;
+mod scenes;
 mod sim_coupling;
 mod sim_plot;
 mod sim_sweep;

@@ -17,10 +17,10 @@ use synergait_system_tests::root;
 /// The shipped CPG config with its `[coupling]` topology and strength replaced, in `dir`.
 fn cpg_with(dir: &Path, topology: &str, strength: f64) -> PathBuf {
     let text = std::fs::read_to_string(root().join("config/gaits/default-cpg.toml")).unwrap();
-    assert!(text.contains("topology = \"leader\"") && text.contains("strength = 12.0"));
+    assert!(text.contains("topology = \"leader\"") && text.contains("strength = 16.0"));
     let text = text
         .replace("topology = \"leader\"", &format!("topology = \"{topology}\""))
-        .replace("strength = 12.0", &format!("strength = {strength:?}"));
+        .replace("strength = 16.0", &format!("strength = {strength:?}"));
     let p = dir.join(format!("cpg-{topology}-{strength}.toml"));
     std::fs::write(&p, text).unwrap();
     p
@@ -113,7 +113,7 @@ fn max_abs(v: &[f64]) -> f64 {
 
 #[test]
 fn coupled_robots_from_different_phases_lock() {
-    // The shipped config: leader coupling, 12 1/s, through oscillator 0. Two seeds.
+    // The shipped config: leader coupling, 16 1/s, through oscillator 0. Two seeds.
     for seed in [1, 7] {
         let p = run_robots(None, 4, seed, 6.0);
         assert_eq!(p.edges, 3, "leader graph of 4 robots");
@@ -132,7 +132,7 @@ fn coupled_robots_from_different_phases_lock() {
         assert!(max_abs(&p.end) < 0.1, "seed {seed}: locked (geometric phase): start {:?} end {:?}", p.start, p.end);
         assert!(max_abs(&p.end_time_phase) < 0.1, "seed {seed}: locked (time phase): {:?}", p.end_time_phase);
         eprintln!(
-            "leader 12 1/s, seed {seed}: start {:.3} rad, end {:.4} rad (max |Δφ| to robot 0)",
+            "leader 16 1/s, seed {seed}: start {:.3} rad, end {:.4} rad (max |Δφ| to robot 0)",
             max_abs(&p.start_time_phase),
             max_abs(&p.end_time_phase)
         );

@@ -9,12 +9,14 @@ use std::path::{Path, PathBuf};
 use anyhow::Context;
 use synergait_sim::perturb::PushDirection;
 
+use crate::scenario::scene::Scene;
+use crate::scenario::sim::SceneRun;
 use crate::scenario::{self, Perturbations, PushSpec, Report, Runner, Scenario};
 
 /// Arguments of `synergait sim`; [`Scenario::from`] turns them into the scenario they run.
 #[derive(Debug, Clone, clap::Args)]
 #[command(
-    after_help = "Examples:\n  synergait sim\n  synergait sim --duration 30 --robots 4 --log out.csv\n  synergait sim --realtime --stand\n  synergait sim --realtime --watch --duration 600   # edit the configs while it runs\n  synergait sim --realtime --view   # build with `--features viewer`\n  synergait sim --duration 10 --robots 4 --record out/frames   # PNG frames (+ sim.mp4 with ffmpeg)\n\nWatch (--watch): the control config and its CPG config are polled every 0.25 s; live keys are\njoints[i].scale/offset, startup.gait_fade_s, oscillator.alpha, oscillator.omega0_rad_s.<style> and\ncoupling.strength (blended in over startup.gait_fade_s, >= 0.5 s), and safety.max_velocity_rad_s,\nsafety.max_tilt_rad and the values of limits.<joint> (at the next tick; a tightened joint limit\nmoves in at the speed limit). An edit to another key or an invalid value is\nrejected with the file and key on stderr; the run goes on with the last good config.\n\nView (--view): MuJoCo's native viewer, synced every control tick and paced to real time; needs a\nbuild with `cargo build --release -p synergait --features viewer` and a display (DISPLAY or\nWAYLAND_DISPLAY) with OpenGL. Closing the window ends the run.\n\nRecord (--record DIR): DIR/frame_00000.png, ... rendered offscreen through EGL (libEGL.so.1 and a\nGPU driver or Mesa's software device: apt-get install libegl1 libegl-mesa0 libgl1-mesa-dri);\nMUJOCO_GL=osmesa/glfw is refused (unset it or set MUJOCO_GL=egl). With ffmpeg: DIR/sim.mp4."
+    after_help = "Examples:\n  synergait sim\n  synergait sim --duration 30 --robots 4 --log out.csv\n  synergait sim --realtime --stand\n  synergait sim --realtime --watch --duration 600   # edit the configs while it runs\n  synergait sim --realtime --view   # build with `--features viewer`\n  synergait sim --duration 10 --robots 4 --record out/frames   # PNG frames (+ sim.mp4 with ffmpeg)\n  synergait sim --scene config/scenes/crowd.toml --json --plot crowd.svg   # a multi-robot scene\n\nWatch (--watch): the control config and its CPG config are polled every 0.25 s; live keys are\njoints[i].scale/offset, startup.gait_fade_s, oscillator.alpha, oscillator.omega0_rad_s.<style> and\ncoupling.strength (blended in over startup.gait_fade_s, >= 0.5 s), and safety.max_velocity_rad_s,\nsafety.max_tilt_rad and the values of limits.<joint> (at the next tick; a tightened joint limit\nmoves in at the speed limit). An edit to another key or an invalid value is\nrejected with the file and key on stderr; the run goes on with the last good config.\n\nView (--view): MuJoCo's native viewer, synced every control tick and paced to real time; needs a\nbuild with `cargo build --release -p synergait --features viewer` and a display (DISPLAY or\nWAYLAND_DISPLAY) with OpenGL. Closing the window ends the run.\n\nRecord (--record DIR): DIR/frame_00000.png, ... rendered offscreen through EGL (libEGL.so.1 and a\nGPU driver or Mesa's software device: apt-get install libegl1 libegl-mesa0 libgl1-mesa-dri);\nMUJOCO_GL=osmesa/glfw is refused (unset it or set MUJOCO_GL=egl). With ffmpeg: DIR/sim.mp4."
 )]
 pub struct SimArgs {
     /// Control config [default: config/control/default.toml].
@@ -23,12 +25,19 @@ pub struct SimArgs {
     /// Synergy model (overrides the config's `model`).
     #[arg(long, value_name = "MODEL")]
     pub model: Option<PathBuf>,
-    /// Simulated seconds (60 s: the straight-walk check).
-    #[arg(long, default_value_t = scenario::DEFAULT_DURATION_S, value_name = "SECONDS")]
-    pub duration: f64,
+    /// Simulated seconds [default: 60 (the straight-walk check), or the scene file's
+    /// `[scene] duration_s`].
+    #[arg(long, value_name = "SECONDS")]
+    pub duration: Option<f64>,
     /// Robots (on a 1 m grid; default: the config's scene).
     #[arg(long, value_name = "N")]
     pub robots: Option<usize>,
+    /// A multi-robot scene file (config/scenes/*.toml) replacing the control config's `scene`:
+    /// its robots, their tasks, its obstacles, its `[scene]` table (duration, coupling onset,
+    /// what it measures). Adds the scene's figures to the summary (`scene` in --json); --plot
+    /// then draws the robots' paths from above.
+    #[arg(long, value_name = "TOML")]
+    pub scene: Option<PathBuf>,
     /// Seed (initial oscillator phases).
     #[arg(long, default_value_t = scenario::DEFAULT_SEED, value_name = "K")]
     pub seed: u64,
@@ -127,8 +136,9 @@ impl From<&SimArgs> for Scenario {
             control: a.config.clone(),
             model: a.model.clone(),
             robots: a.robots,
+            scene: a.scene.clone(),
             seed: a.seed,
-            duration_s: a.duration,
+            duration_s: a.duration.unwrap_or(scenario::DEFAULT_DURATION_S),
             stand: a.stand,
             schedule: Vec::new(),
             perturbations: Perturbations {
@@ -155,7 +165,18 @@ impl From<&SimArgs> for Scenario {
 /// Runs the scenario of `a` with its outputs (telemetry to `log`, which may differ from
 /// `a.log` for `--plot`).
 fn simulate(a: &SimArgs, log: Option<PathBuf>) -> anyhow::Result<Report> {
-    let s = Scenario::from(a);
+    Ok(simulate_scene(a, log)?.report)
+}
+
+/// [`simulate`] with the scene's measurements (a scene file's `[scene] duration_s` applies
+/// without `--duration`).
+fn simulate_scene(a: &SimArgs, log: Option<PathBuf>) -> anyhow::Result<SceneRun> {
+    let mut s = Scenario::from(a);
+    if let (Some(p), None) = (&a.scene, a.duration) {
+        if let Some(d) = Scene::load(p)?.spec.duration_s {
+            s.duration_s = d;
+        }
+    }
     firmware_bridge::fault::install_stop_handler();
     let stop = firmware_bridge::fault::stop_requested;
     let r = Runner::new(&s)
@@ -165,15 +186,58 @@ fn simulate(a: &SimArgs, log: Option<PathBuf>) -> anyhow::Result<Report> {
         .view(a.view)
         .record(a.record.clone())
         .stop_when(&stop)
-        .sim()?;
-    for line in &r.notes {
+        .sim_scene()?;
+    for line in &r.report.notes {
         eprintln!("{line}");
     }
     Ok(r)
 }
 
+/// `synergait sim --scene FILE`: the run, the scene's figures, the path plot.
+fn run_scene(a: &SimArgs) -> anyhow::Result<()> {
+    let run = simulate_scene(a, a.log.clone())?;
+    let r = &run.report;
+    if let Some(svg) = &a.plot {
+        let title = format!(
+            "synergait sim: {}, {:.0} s",
+            run.scene.as_ref().map_or("scene", |s| s.name.as_str()),
+            r.summary.time_s
+        );
+        let plot = crate::plot::paths::PathPlot {
+            paths: &run.paths,
+            goals: &run.goals,
+            obstacles: &run.obstacles,
+            arrow_every_s: crate::plot::paths::DEFAULT_ARROW_EVERY_S,
+        };
+        crate::plot::paths::draw_paths(svg, &title, &plot).with_context(|| format!("--plot {}", svg.display()))?;
+        eprintln!("plot {}", svg.display());
+    }
+    let scene = run.scene.as_ref().map(|s| serde_json::to_value(s).unwrap_or_default());
+    if a.json {
+        if let Some(p) = &a.log {
+            super::output::write_summary_file(p, r)?;
+        }
+        println!("{}", r.to_json_with_scene(scene));
+        return super::output::check_safe_state(r);
+    }
+    print!("{}", r.summary);
+    for line in r.walk_lines() {
+        println!("{line}");
+    }
+    for line in run.scene.iter().flat_map(|s| s.lines()) {
+        println!("{line}");
+    }
+    if let Some(p) = &a.log {
+        super::output::write_summary(p, r)?;
+    }
+    super::output::check_safe_state(r)
+}
+
 /// Run `synergait sim`.
 pub fn run(a: SimArgs) -> anyhow::Result<()> {
+    if a.scene.is_some() {
+        return run_scene(&a);
+    }
     // --plot reads the telemetry: without --log it goes to a temporary file, removed after.
     let temp = match (&a.plot, &a.log) {
         (Some(_), None) => Some(std::env::temp_dir().join(format!("synergait-plot-{}.csv", std::process::id()))),

@@ -32,6 +32,8 @@ pub struct Network {
     alpha: Vec<f64>,
     edges: Vec<(usize, usize, f64)>,
     external_gain: f64,
+    /// Scheduled onset of the coupling between robots: (start, ramp), s of network time.
+    onset: Option<(f64, f64)>,
     state: Vec<VdpState>,
     safe: Vec<VdpState>,
     k1: Vec<VdpState>,
@@ -112,6 +114,7 @@ impl Network {
             alpha: vec![alpha; robots],
             edges,
             external_gain: 1.0,
+            onset: None,
             state: vec![safe; n],
             safe: vec![safe; n],
             k1: z.clone(),
@@ -200,12 +203,42 @@ impl Network {
         true
     }
     /// Switch the coupling between robots on or off (inside robots it stays on).
+    /// Clears a scheduled onset ([`Network::set_coupling_onset`]).
     pub fn set_external(&mut self, on: bool) {
+        self.onset = None;
         self.external_gain = if on { 1.0 } else { 0.0 };
     }
     /// Scale every edge between robots by `gain` (clamped to `[0, 1]`; e.g. a smooth onset).
+    /// Clears a scheduled onset ([`Network::set_coupling_onset`]).
     pub fn set_external_gain(&mut self, gain: f64) {
+        self.onset = None;
         self.external_gain = if gain.is_finite() { gain.clamp(0.0, 1.0) } else { 0.0 };
+    }
+    /// Schedules the coupling between robots to switch on at network time `start_s` (s, see
+    /// [`Network::time_s`]), its gain rising 0 → 1 as a C¹ smoothstep over `ramp_s` (s; 0: a
+    /// step), so the coupling force does not jump. The gain is updated before every RK4
+    /// sub-step; until `start_s` the robots are uncoupled.
+    pub fn set_coupling_onset(&mut self, start_s: f64, ramp_s: f64) {
+        let start = if start_s.is_finite() { start_s } else { 0.0 };
+        let ramp = if ramp_s.is_finite() && ramp_s > 0.0 { ramp_s } else { 0.0 };
+        self.onset = Some((start, ramp));
+        self.update_onset();
+    }
+    /// The present gain of the coupling between robots, `[0, 1]`.
+    pub fn external_gain(&self) -> f64 {
+        self.external_gain
+    }
+    fn update_onset(&mut self) {
+        if let Some((start, ramp)) = self.onset {
+            let x = if ramp > 0.0 {
+                ((self.time_s - start) / ramp).clamp(0.0, 1.0)
+            } else if self.time_s >= start {
+                1.0
+            } else {
+                0.0
+            };
+            self.external_gain = x * x * (3.0 - 2.0 * x);
+        }
     }
     /// Faults detected so far.
     pub fn fault_count(&self) -> u64 {
@@ -286,6 +319,7 @@ impl Network {
         let n = ((dt / self.max_step_s).ceil() as usize).clamp(1, 1000);
         let h = dt / n as f64;
         for _ in 0..n {
+            self.update_onset();
             self.rk4(h);
             self.time_s += h;
             resets += self.guard();
@@ -315,6 +349,36 @@ mod tests {
         }
         let s = net.robot_states(0);
         assert!((s[0].y - s[1].y).abs() < 1e-3 && (s[0].y - s[2].y).abs() < 1e-3, "{s:?}");
+    }
+
+    #[test]
+    fn a_scheduled_onset_keeps_robots_apart_until_it_then_locks_them() {
+        let c = LimitCycle::measure(p(), 100).unwrap();
+        let g = CouplingGraph::from_topology(Topology::Leader, 2, 0, 8.0);
+        let mut net = Network::new(2, 1, p(), 0.0, &g, 0.004, c.states[0]);
+        net.set_state(1, 0, c.states[50]);
+        net.set_coupling_onset(4.0, 0.5);
+        assert_eq!(net.external_gain(), 0.0);
+        let apart = |n: &Network| (n.state(0, 0).y - n.state(1, 0).y).abs() + (n.state(0, 0).v - n.state(1, 0).v).abs();
+        for _ in 0..(3.9 / 0.008) as usize {
+            net.step(0.008);
+        }
+        assert_eq!(net.external_gain(), 0.0);
+        assert!(apart(&net) > 0.5, "uncoupled before the onset: {}", apart(&net));
+        for _ in 0..(0.35 / 0.008) as usize {
+            net.step(0.008);
+        }
+        let g = net.external_gain();
+        assert!(g > 0.0 && g < 1.0, "ramping: {g}");
+        for _ in 0..(10.0 / 0.008) as usize {
+            net.step(0.008);
+        }
+        assert_eq!(net.external_gain(), 1.0);
+        assert!(apart(&net) < 1e-3, "locked after the onset: {}", apart(&net));
+        // An explicit gain replaces the schedule.
+        net.set_external_gain(0.25);
+        net.step(0.008);
+        assert_eq!(net.external_gain(), 0.25);
     }
 
     #[test]

@@ -1,3 +1,5 @@
 //! Figures.
 pub mod fig1;
 pub mod gait;
+#[cfg(feature = "sim")]
+pub mod paths;

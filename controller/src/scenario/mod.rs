@@ -11,6 +11,8 @@
 //!   and the generator (with the CPG config's coupling), the `--watch` base.
 //! - [`report`]: the [`Report`] (serde-serialisable; the `--json` summary) and its text form.
 //! - `sweep` (feature `sim`): the robustness protocol, many scenarios in parallel.
+//! - `scene` (feature `sim`): multi-robot scene files — tasks, obstacles, the `[scene]` table —
+//!   and what a scene run measures.
 //!
 //! Errors are [`ScenarioError`]s; a bad scenario value is named by its `synergait sim` flag.
 //! Units: seconds, radians, metres, N·s.
@@ -18,6 +20,8 @@
 pub mod build;
 pub mod bus;
 pub mod report;
+#[cfg(feature = "sim")]
+pub mod scene;
 #[cfg(feature = "sim")]
 pub mod sim;
 #[cfg(feature = "sim")]
@@ -128,6 +132,9 @@ pub struct Scenario {
     pub model: Option<PathBuf>,
     /// Robots on a 1 m grid (simulation); `None`: the config's scene as it is.
     pub robots: Option<usize>,
+    /// A scene file replacing the control config's `scene` (simulation): its robots, their
+    /// tasks, its obstacles and its `[scene]` table (see [`scene`]); `None`: the config's.
+    pub scene: Option<PathBuf>,
     /// Seed: initial oscillator phases (and, in simulation, the joint noise).
     pub seed: u64,
     /// Run length, s (simulated time; on hardware, wall time). `f64::INFINITY` on hardware:
@@ -150,6 +157,7 @@ impl Default for Scenario {
             control: None,
             model: None,
             robots: None,
+            scene: None,
             seed: DEFAULT_SEED,
             duration_s: DEFAULT_DURATION_S,
             stand: false,

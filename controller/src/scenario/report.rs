@@ -142,6 +142,16 @@ impl Report {
         top
     }
 
+    /// [`Report::to_json`] with the `scene` object of a scene run (`synergait sim --scene`;
+    /// see `scenario::scene::SceneResult`) added, when there is one.
+    pub fn to_json_with_scene(&self, scene: Option<serde_json::Value>) -> serde_json::Value {
+        let mut v = self.to_json();
+        if let (Some(m), Some(s)) = (v.as_object_mut(), scene) {
+            m.insert("scene".into(), s);
+        }
+        v
+    }
+
     /// The human-readable walk lines: per robot distance, mean speed, drift, heading change,
     /// falls.
     pub fn walk_lines(&self) -> Vec<String> {

@@ -3,10 +3,19 @@
 //! generator, and the control loop on a [`SimPlant`] whose per-tick hooks push the torsos, sync
 //! the viewer and record frames. Lock-step (physics steps per tick from the two rates) and
 //! deterministic for a given scenario, as fast as possible or paced (`realtime`, `view`).
+//!
+//! With a scene file ([`Scenario::scene`], `synergait sim --scene FILE`) the scene replaces the
+//! control config's: its placements and obstacles make the world, each robot starts in its
+//! task's style, the `[scene]` table's coupling onset and strength apply, and a
+//! [`super::scene::SceneMonitor`] (and, for lock-step, a [`super::scene::LockSink`] on the
+//! telemetry) measure the run ([`Runner::sim_scene`]).
 
 use synergait_sim::perturb::{Push, PushDirection, Pushes, DEFAULT_PUSH_WINDOW_S};
 use synergait_sim::{SceneConfig, World};
 
+use std::path::PathBuf;
+
+use super::scene::{LockSetup, LockSink, PathSample, Scene, SceneMonitor, SceneResult};
 use super::{build, Report, Runner, Scenario, ScenarioError};
 use crate::control::{self, ControlConfig, LoopOptions, SimPlant};
 
@@ -46,7 +55,12 @@ pub struct Perturbations {
 
 /// The scene of `cfg` with its rates, and `robots` copies of its first robot if given.
 pub fn world(cfg: &ControlConfig, robots: Option<usize>) -> Result<World, ScenarioError> {
-    let mut scene = SceneConfig::load(&cfg.scene)?;
+    scene_world(cfg, SceneConfig::load(&cfg.scene)?, robots)
+}
+
+/// The world of `scene` at `cfg`'s rates, and `robots` copies of its first robot if given.
+pub fn scene_world(cfg: &ControlConfig, scene: SceneConfig, robots: Option<usize>) -> Result<World, ScenarioError> {
+    let mut scene = scene;
     if let Some(n) = robots {
         if n == 0 {
             return Err(ScenarioError::Invalid("--robots: expected at least 1, found 0".into()));
@@ -146,6 +160,11 @@ impl Runner<'_> {
     /// Runs the scenario in MuJoCo (see the module docs) and returns its report; the viewer and
     /// recorder's closing lines are in [`Report::notes`].
     pub fn sim(&self) -> Result<Report, ScenarioError> {
+        self.sim_scene().map(|r| r.report)
+    }
+
+    /// [`Runner::sim`], and with a scene file its measurements and the robots' paths.
+    pub fn sim_scene(&self) -> Result<SceneRun, ScenarioError> {
         let s = self.scenario;
         if self.view {
             check_view()?;
@@ -158,14 +177,74 @@ impl Runner<'_> {
             return Err(ScenarioError::Invalid(format!("--duration: expected seconds >= 0, found {}", s.duration_s)));
         }
         let cfg = s.control_config()?;
-        let mut world = world(&cfg, s.robots)?;
+        let scene = s.scene.as_deref().map(Scene::load).transpose()?;
+        let mut world = match &scene {
+            Some(sc) => {
+                if s.robots.is_some() {
+                    return Err(ScenarioError::Invalid(format!(
+                        "--robots: the scene {} places its own robots; leave out --robots",
+                        sc.path.display()
+                    )));
+                }
+                scene_world(&cfg, sc.config.clone(), None)?
+            }
+            None => world(&cfg, s.robots)?,
+        };
         let pushes = perturb(s, &mut world)?;
         let n = world.robot_count();
         let mut built = build::generator(&cfg, s.model.as_deref(), n)?;
         for w in &built.warnings {
             eprintln!("warning: {w}");
         }
+        let period_s = built.generator.limit_cycle().period_s;
+        let mut monitor = None;
+        let mut lock_setup = None;
+        let mut scene_hook = None;
+        if let Some(sc) = &scene {
+            let mpath = s.model.as_deref().unwrap_or(&cfg.model);
+            for (r, st) in sc.start_styles(&built.styles(), mpath)?.into_iter().enumerate() {
+                if let Some(k) = st {
+                    built.generator.start_in_style(r, k).map_err(|e| ScenarioError::Generator {
+                        context: format!("{}: robot[{r}].task.style", sc.path.display()),
+                        message: e.to_string(),
+                    })?;
+                }
+            }
+            let cpg = match &cfg.cpg {
+                Some(p) => crate::config::cpg::CpgConfig::load(p)?,
+                None => crate::config::cpg::CpgConfig::default(),
+            };
+            if let Some(k) = sc.spec.coupling_strength {
+                built.generator.network_mut().set_coupling_strength(k);
+            }
+            let mut onset_s = 0.0;
+            if let Some(on) = sc.spec.coupling {
+                let ramp = on.ramp_s.unwrap_or(0.25 * period_s);
+                built.generator.network_mut().set_coupling_onset(on.start_s, ramp);
+                onset_s = on.start_s;
+            }
+            let m = SceneMonitor::new(sc, &world, s.duration_s, cpg.distance.d_ref_m);
+            monitor = Some(m.shared());
+            if sc.spec.lock_step {
+                use crate::config::cpg::Topology;
+                lock_setup = Some(LockSetup {
+                    robots: n,
+                    unit: cpg.coupling.unit,
+                    omega0: (0..n).map(|r| built.generator.omega0(r)).collect(),
+                    reference: match cpg.coupling.topology {
+                        Topology::Symmetric | Topology::None => None,
+                        Topology::Leader | Topology::Chain => Some(0),
+                    },
+                    onset_s,
+                    lock_rad: sc.spec.lock_rad,
+                });
+            }
+            scene_hook = Some(m);
+        }
         let mut plant = SimPlant::new(world).with_hook(Box::new(pushes));
+        if let Some(m) = scene_hook.take() {
+            plant = plant.with_hook(Box::new(m));
+        }
         #[cfg(feature = "viewer")]
         if self.view {
             let v = synergait_sim::viewer::ViewHook::launch(&mut plant.world).map_err(output("--view".into()))?;
@@ -177,12 +256,20 @@ impl Runner<'_> {
                 .map_err(output(flag))?;
             plant = plant.with_hook(Box::new(r));
         }
-        let mut tel = match &self.telemetry {
-            Some(p) => Some(
-                control::telemetry::Telemetry::create(p)
-                    .map_err(|source| ScenarioError::Telemetry { path: p.clone(), source })?,
-            ),
-            None => None,
+        let file = |p: &PathBuf| -> Result<Box<dyn std::io::Write + Send>, ScenarioError> {
+            let f = std::fs::File::create(p).map_err(|source| ScenarioError::Telemetry { path: p.clone(), source })?;
+            Ok(Box::new(f))
+        };
+        let mut lock = None;
+        let mut tel = match (&self.telemetry, lock_setup) {
+            (p, Some(setup)) => {
+                let tee = p.as_ref().map(file).transpose()?;
+                let sink = LockSink::new(setup, tee);
+                lock = Some(sink.shared());
+                Some(control::telemetry::Telemetry::new(Box::new(sink)))
+            }
+            (Some(p), None) => Some(control::telemetry::Telemetry::new(file(p)?)),
+            (None, None) => None,
         };
         let styles = built.styles();
         let opts = LoopOptions {
@@ -208,6 +295,42 @@ impl Runner<'_> {
             return Err(ScenarioError::Output { flag: flag(), message: e.clone() });
         }
         let notes = plant.finish_hooks().map_err(|e| ScenarioError::Output { flag: flag(), message: e.to_string() })?;
-        Ok(Report { summary, bus: None, notes })
+        drop(tel);
+        let mut out = SceneRun {
+            report: Report { summary, bus: None, notes },
+            scene: None,
+            paths: Vec::new(),
+            goals: Vec::new(),
+            obstacles: Vec::new(),
+        };
+        if let (Some(sc), Some(m)) = (&scene, monitor) {
+            let m = m.borrow();
+            let lock = lock.as_ref().and_then(|l| l.lock().ok().map(|l| l.clone())).map(|mut l| {
+                l.finish();
+                l
+            });
+            let falls = out.report.summary.robots.iter().filter(|r| r.fall_tick.is_some()).count();
+            out.scene = Some(SceneResult::new(&sc.spec, &m, lock.as_ref(), period_s, falls));
+            out.paths = m.paths.clone();
+            out.goals = sc.tasks.iter().map(|t| t.goals.clone()).collect();
+            out.obstacles = sc.config.obstacles.clone();
+        }
+        Ok(out)
     }
+}
+
+/// What [`Runner::sim_scene`] returns: the report and, with a scene file, its measurements
+/// and what `--plot` draws of it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SceneRun {
+    /// The run's report.
+    pub report: Report,
+    /// The scene's measurements (`None` without a scene file).
+    pub scene: Option<SceneResult>,
+    /// Every robot's path, world frame (empty without a scene file).
+    pub paths: Vec<Vec<PathSample>>,
+    /// Every robot's goals, m, world frame.
+    pub goals: Vec<Vec<[f64; 2]>>,
+    /// The scene's obstacles.
+    pub obstacles: Vec<synergait_sim::ObstacleConfig>,
 }
