@@ -14,7 +14,7 @@ use crate::scenario::{self, Perturbations, PushSpec, Report, Runner, Scenario};
 /// Arguments of `synergait sim`; [`Scenario::from`] turns them into the scenario they run.
 #[derive(Debug, Clone, clap::Args)]
 #[command(
-    after_help = "Examples:\n  synergait sim\n  synergait sim --duration 30 --robots 4 --log out.csv\n  synergait sim --realtime --stand\n  synergait sim --realtime --watch --duration 600   # edit the configs while it runs\n  synergait sim --realtime --view   # build with `--features viewer`\n  synergait sim --duration 10 --robots 4 --record out/frames   # PNG frames (+ sim.mp4 with ffmpeg)\n\nWatch (--watch): the control config and its CPG config are polled every 0.25 s; live keys are\njoints[i].scale/offset, startup.gait_fade_s, oscillator.alpha, oscillator.omega0_rad_s.<style> and\ncoupling.strength (blended in over startup.gait_fade_s, >= 0.5 s), and safety.max_velocity_rad_s,\nsafety.max_tilt_rad and the values of limits.<joint> (at the next tick; a tightened joint limit\nmoves in at the speed limit). An edit to another key or an invalid value is\nrejected with the file and key on stderr; the run goes on with the last good config.\n\nView (--view): MuJoCo's native viewer, synced every control tick and paced to real time; needs a\nbuild with `cargo build --release -p synergait --features viewer` and a display (DISPLAY or\nWAYLAND_DISPLAY) with OpenGL. Closing the window ends the run.\n\nRecord (--record DIR): DIR/frame_00000.png, ... rendered offscreen through EGL (libEGL.so.1 and a\nGPU driver or Mesa's software device: apt-get install libegl1 libegl-mesa0 libgl1-mesa-dri);\nMUJOCO_GL=osmesa/glfw is refused (unset it or set MUJOCO_GL=egl). With ffmpeg: DIR/sim.mp4."
+    after_help = "Examples:\n  synergait sim\n  synergait sim --duration 30 --robots 4 --log out.csv\n  synergait sim --realtime --stand\n  synergait sim --realtime --watch --duration 600   # edit the configs while it runs\n  synergait sim --realtime --view   # build with `--features viewer`\n  synergait sim --duration 10 --robots 4 --record out/frames   # PNG frames (+ sim.mp4 with ffmpeg)\n  synergait sim --duration 40 --goal 3,2   # walk to (3, 2) m and stand there\n  synergait sim --duration 40 --goal 3,0 --obstacle 1.5,0,0.2   # around an obstacle\n  synergait sim --duration 20 --cmd-at 4=0.1,0.3 --cmd-at 12=0,0   # velocity commands, then stand\n\nWatch (--watch): the control config and its CPG config are polled every 0.25 s; live keys are\njoints[i].scale/offset, startup.gait_fade_s, oscillator.alpha, oscillator.omega0_rad_s.<style> and\ncoupling.strength (blended in over startup.gait_fade_s, >= 0.5 s), and safety.max_velocity_rad_s,\nsafety.max_tilt_rad and the values of limits.<joint> (at the next tick; a tightened joint limit\nmoves in at the speed limit). An edit to another key or an invalid value is\nrejected with the file and key on stderr; the run goes on with the last good config.\n\nView (--view): MuJoCo's native viewer, synced every control tick and paced to real time; needs a\nbuild with `cargo build --release -p synergait --features viewer` and a display (DISPLAY or\nWAYLAND_DISPLAY) with OpenGL. Closing the window ends the run.\n\nRecord (--record DIR): DIR/frame_00000.png, ... rendered offscreen through EGL (libEGL.so.1 and a\nGPU driver or Mesa's software device: apt-get install libegl1 libegl-mesa0 libgl1-mesa-dri);\nMUJOCO_GL=osmesa/glfw is refused (unset it or set MUJOCO_GL=egl). With ffmpeg: DIR/sim.mp4."
 )]
 pub struct SimArgs {
     /// Control config [default: config/control/default.toml].
@@ -87,6 +87,18 @@ pub struct SimArgs {
     /// (repeatable; needs `[behaviour.heading] enabled = true`, as shipped), e.g. `--heading-at 10=90`.
     #[arg(long = "heading-at", value_name = "SECONDS=DEG", value_parser = parse_heading_at, allow_hyphen_values = true)]
     pub heading_at: Vec<(f64, f64)>,
+    /// Walk to a goal `X,Y` (m, world frame) and stand there; repeated: waypoints in order.
+    /// For every robot of the run (see `[behaviour.navigation]`), e.g. `--goal 3,2`.
+    #[arg(long = "goal", value_name = "X,Y", value_parser = parse_xy, allow_hyphen_values = true)]
+    pub goal: Vec<[f64; 2]>,
+    /// A circular obstacle `X,Y,R` (m, world frame) the robots avoid (sensed by position only;
+    /// it is not a body in the simulation); repeatable.
+    #[arg(long = "obstacle", value_name = "X,Y,R", value_parser = parse_obstacle, allow_hyphen_values = true)]
+    pub obstacle: Vec<[f64; 3]>,
+    /// A velocity command at a time: `SECONDS=VX,WZ` (forward m/s, turn rad/s, + = left;
+    /// repeatable; limits in `[behaviour.command]`), e.g. `--cmd-at 5=0.1,0.5`; `0,0` stands.
+    #[arg(long = "cmd-at", value_name = "SECONDS=VX,WZ", value_parser = parse_cmd_at, allow_hyphen_values = true)]
+    pub cmd_at: Vec<(f64, [f64; 2])>,
 }
 
 fn parse_at(s: &str) -> Result<(f64, &str), String> {
@@ -115,6 +127,39 @@ fn parse_heading_at(s: &str) -> Result<(f64, f64), String> {
     Ok((t, d))
 }
 
+/// `N` comma-separated finite numbers.
+fn parse_numbers<const N: usize>(s: &str, what: &str) -> Result<[f64; N], String> {
+    let parts: Vec<&str> = s.split(',').map(str::trim).collect();
+    if parts.len() != N {
+        return Err(format!("expected {what}, found '{s}'"));
+    }
+    let mut out = [0.0f64; N];
+    for (o, p) in out.iter_mut().zip(&parts) {
+        *o = p.parse().map_err(|_| format!("'{p}' is not a number (expected {what})"))?;
+        if !o.is_finite() {
+            return Err(format!("expected finite numbers ({what}), found '{s}'"));
+        }
+    }
+    Ok(out)
+}
+
+fn parse_xy(s: &str) -> Result<[f64; 2], String> {
+    parse_numbers(s, "X,Y in metres")
+}
+
+fn parse_obstacle(s: &str) -> Result<[f64; 3], String> {
+    let o = parse_numbers(s, "X,Y,R in metres")?;
+    if o[2] <= 0.0 {
+        return Err(format!("expected a radius > 0 m, found {}", o[2]));
+    }
+    Ok(o)
+}
+
+fn parse_cmd_at(s: &str) -> Result<(f64, [f64; 2]), String> {
+    let (t, v) = parse_at(s)?;
+    Ok((t, parse_numbers(v, "VX,WZ: forward m/s, turn rad/s")?))
+}
+
 fn parse_push_dir(s: &str) -> Result<PushDirection, String> {
     s.parse::<PushDirection>().map_err(|e| e.to_string())
 }
@@ -131,6 +176,9 @@ impl From<&SimArgs> for Scenario {
             duration_s: a.duration,
             stand: a.stand,
             schedule: Vec::new(),
+            goals: a.goal.clone(),
+            tasks: Vec::new(),
+            obstacles: Vec::new(),
             perturbations: Perturbations {
                 friction: a.friction,
                 joint_noise_rad: a.joint_noise,
@@ -147,6 +195,12 @@ impl From<&SimArgs> for Scenario {
         }
         for &(t, d) in &a.heading_at {
             s = s.heading_at(t, d);
+        }
+        for &(t, [vx, wz]) in &a.cmd_at {
+            s = s.cmd_at(t, vx, wz);
+        }
+        for &[x, y, r] in &a.obstacle {
+            s = s.obstacle(x, y, r);
         }
         s
     }

@@ -1,26 +1,43 @@
-//! Behaviour on top of the gait (`[behaviour]` and `[[schedule]]` of the control config): style
-//! changes at given times, and the heading dynamics that steers by morphing between the straight
-//! gait and the curved ones (the paper's navigation: the heading error sets how far the style
-//! blend moves toward the left- or right-turning style).
+//! Behaviour on top of the gait (`[behaviour]` and `[[schedule]]` of the control config, and a
+//! robot's own task): style changes at given times, and what steers the robot by morphing
+//! between the straight gait and the curved ones. One of three drives steers at a time:
+//!
+//! - **heading hold** (`[behaviour.heading]`, the start): with the IMU yaw ψ and goal ψ*, the
+//!   turn blend is u = clamp(`gain` · wrap(ψ* − ψ), −`max_blend`, `max_blend`).
+//! - **goals** ([`super::navigation`], `[behaviour.navigation]`): waypoints with avoidance of
+//!   the other robots and the obstacles (eq. 13–16), or following another robot (eq. 17: the
+//!   goal is the leader's position, ω₀ from the distance error); at the last waypoint the gait
+//!   fades out and the robot stands.
+//! - **velocity command** ([`super::command`], `[behaviour.command]`): forward speed → the
+//!   slow/straight/fast blend, turn rate → the left/right blend; a zero command stands.
+//!
+//! The morph target is (1 − |u|) · the running style + |u| · (left style if u > 0 else right
+//! style), where the running style is the scheduled one (or the command's speed blend).
 //!
 //! - `[[schedule]]`: `{ at_s, style }` morphs to a style at loop time `at_s` (over the CPG
 //!   config's morph time constant); `{ at_s, heading_deg }` sets the heading goal (degrees
-//!   relative to the heading at the start of the gait, + = left).
-//! - `[behaviour.heading]` (off by default): with the IMU yaw ψ and goal ψ*, the turn blend is
-//!   u = clamp(`gain` · wrap(ψ* − ψ), −`max_blend`, `max_blend`); the morph target is
-//!   (1 − |u|) · the scheduled style + |u| · (`left_style` if u > 0 else `right_style`).
+//!   relative to the heading at the start of the gait, + = left) and holds it; `{ at_s, goal =
+//!   [x, y] }` walks to a goal (m, world frame) and stands there; `{ at_s, cmd = [vx, wz] }`
+//!   walks at a velocity command (m/s, rad/s).
 //!
-//! Units: seconds, radians (degrees where named `_deg`). IMU yaw: torso-to-world quaternion.
+//! Stopping and starting again fade the gait against the standing pose over
+//! `startup.gait_fade_s`. Units: seconds, radians (degrees where named `_deg`), metres. IMU yaw:
+//! torso-to-world quaternion; goals and avoidance use the estimated pose (`Sense::pose`).
 
 use serde::Deserialize;
 
 use firmware_bridge::sensors::{wrap_angle, yaw_of};
 
+use super::command::{CommandConfig, VelocityCommand};
+use super::navigation::{period_of, NavigationConfig, Navigator, Surroundings};
+use super::pose::{Agent, Obstacle, VelocityEstimate};
 use super::sense::Sense;
+use super::task::RobotTask;
+use crate::cpg::coupling::DistanceFrequency;
 use crate::generator::Generator;
 
 /// One `[[schedule]]` entry.
-#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Deserialize, Default)]
 #[serde(deny_unknown_fields)]
 pub struct ScheduleEvent {
     /// Loop time, s.
@@ -31,6 +48,12 @@ pub struct ScheduleEvent {
     /// New heading goal, degrees relative to the start heading (+ = left).
     #[serde(default)]
     pub heading_deg: Option<f64>,
+    /// Walk to this goal, `[x, y]` m, world frame, and stand there (every robot).
+    #[serde(default)]
+    pub goal: Option<[f64; 2]>,
+    /// Walk at this velocity command, `[vx, wz]`: forward m/s, turn rad/s (+ = left).
+    #[serde(default)]
+    pub cmd: Option<[f64; 2]>,
 }
 
 /// `[behaviour.heading]`.
@@ -61,6 +84,10 @@ impl Default for HeadingConfig {
 pub struct BehaviourConfig {
     /// Heading dynamics.
     pub heading: HeadingConfig,
+    /// Goals with avoidance.
+    pub navigation: NavigationConfig,
+    /// Velocity commands.
+    pub command: CommandConfig,
 }
 
 impl BehaviourConfig {
@@ -73,6 +100,8 @@ impl BehaviourConfig {
         if !(h.max_blend.is_finite() && (0.0..=1.0).contains(&h.max_blend)) {
             return Err(("behaviour.heading.max_blend".into(), format!("expected 0..=1, found {}", h.max_blend)));
         }
+        self.navigation.validate()?;
+        self.command.validate()?;
         for (i, e) in schedule.iter().enumerate() {
             if !(e.at_s.is_finite() && e.at_s >= 0.0) {
                 return Err((format!("schedule[{i}].at_s"), format!("expected seconds >= 0, found {}", e.at_s)));
@@ -80,8 +109,23 @@ impl BehaviourConfig {
             if i > 0 && e.at_s < schedule[i - 1].at_s {
                 return Err((format!("schedule[{i}].at_s"), "events must be in time order".into()));
             }
-            if e.style.is_none() && e.heading_deg.is_none() {
-                return Err((format!("schedule[{i}]"), "expected `style` and/or `heading_deg`".into()));
+            if e.style.is_none() && e.heading_deg.is_none() && e.goal.is_none() && e.cmd.is_none() {
+                return Err((format!("schedule[{i}]"), "expected `style`, `heading_deg`, `goal` or `cmd`".into()));
+            }
+            let drives = [e.heading_deg.is_some(), e.goal.is_some(), e.cmd.is_some()];
+            if drives.iter().filter(|d| **d).count() > 1 {
+                return Err((
+                    format!("schedule[{i}]"),
+                    "expected one of `heading_deg`, `goal`, `cmd`, not several".into(),
+                ));
+            }
+            if let Some(g) = e.goal {
+                if !g.iter().all(|v| v.is_finite()) {
+                    return Err((format!("schedule[{i}].goal"), format!("expected [x, y] in metres, found {g:?}")));
+                }
+            }
+            if let Some([vx, wz]) = e.cmd {
+                self.command.check(&format!("schedule[{i}].cmd"), VelocityCommand { vx, wz })?;
             }
             if let Some(h) = e.heading_deg {
                 if !h.is_finite() {
@@ -93,19 +137,63 @@ impl BehaviourConfig {
     }
 }
 
-/// Style indices a [`Behaviour`] needs, resolved against the model.
+/// One resolved schedule event.
+#[derive(Debug, Clone, Copy)]
+struct Event {
+    at_s: f64,
+    style: Option<usize>,
+    heading_rad: Option<f64>,
+    goal: Option<[f64; 2]>,
+    cmd: Option<VelocityCommand>,
+}
+
+/// Style indices a [`Behaviour`] needs, resolved against the model (`None`: the model has no
+/// such style; an error once something needs it).
 #[derive(Debug, Clone)]
 struct Resolved {
-    /// Per schedule event: style index (if it sets one), heading goal (rad).
-    events: Vec<(f64, Option<usize>, Option<f64>)>,
+    events: Vec<Event>,
     left: usize,
     right: usize,
+    nav_left: Option<usize>,
+    nav_right: Option<usize>,
+    slow: Option<usize>,
+    straight: Option<usize>,
+    fast: Option<usize>,
+}
+
+/// What steers the robot now (see the module docs).
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Drive {
+    Heading,
+    Navigate,
+    Command(VelocityCommand),
+}
+
+/// Following another robot (eq. 17).
+#[derive(Debug, Clone, Copy)]
+struct Follow {
+    leader: usize,
+    law: DistanceFrequency,
+    /// `follow_distance_m` of the task, else the CPG config's `distance.d_ref_m`.
+    d_ref: Option<f64>,
+}
+
+/// What a robot's behaviour did (for the summary).
+#[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize)]
+pub struct BehaviourReport {
+    /// Waypoints reached.
+    pub goals_reached: u32,
+    /// Loop time at which the last waypoint was reached, s.
+    pub arrived_s: Option<f64>,
+    /// Velocity commands clamped into `[behaviour.command]`'s limits.
+    pub commands_clamped: u64,
 }
 
 /// One robot's behaviour state (preallocated).
 #[derive(Debug, Clone)]
 pub struct Behaviour {
     heading: HeadingConfig,
+    command: CommandConfig,
     plan: Resolved,
     next: usize,
     base_style: usize,
@@ -115,16 +203,30 @@ pub struct Behaviour {
     yaw_prev: f64,
     yaw_unwrapped: f64,
     weights: Vec<f64>,
+    drive: Drive,
+    nav: Navigator,
+    follow: Option<Follow>,
+    obstacles: Vec<Obstacle>,
+    others: Vec<Agent>,
+    velocity: VelocityEstimate,
+    walk: bool,
+    walk_level: f64,
+    fade_s: f64,
+    clamped: u64,
+    command_seq: u64,
 }
 
 impl Behaviour {
-    /// The behaviour of one robot starting in style `start`; names are resolved against the
-    /// generator's model (an unknown style is an error naming the key).
+    /// The behaviour of robot `me` of `robots`, starting in style `start`, as `cfg`'s
+    /// `[behaviour]` and `[[schedule]]` say (stops and restarts fade over `fade_s`, s); names
+    /// are resolved against the generator's model (an unknown style is an error naming the key).
     pub fn new(
         cfg: &BehaviourConfig,
         schedule: &[ScheduleEvent],
         generator: &Generator,
         start: usize,
+        robots: usize,
+        fade_s: f64,
     ) -> Result<Behaviour, (String, String)> {
         let find = |key: String, name: &str| {
             generator.style_index(name).ok_or_else(|| (key, format!("the model has no style '{name}'")))
@@ -135,7 +237,13 @@ impl Behaviour {
                 Some(n) => Some(find(format!("schedule[{i}].style"), n)?),
                 None => None,
             };
-            events.push((e.at_s, s, e.heading_deg.map(f64::to_radians)));
+            events.push(Event {
+                at_s: e.at_s,
+                style: s,
+                heading_rad: e.heading_deg.map(f64::to_radians),
+                goal: e.goal,
+                cmd: e.cmd.map(|[vx, wz]| VelocityCommand { vx, wz }),
+            });
         }
         let (left, right) = if cfg.heading.enabled {
             (
@@ -145,10 +253,23 @@ impl Behaviour {
         } else {
             (start, start)
         };
+        let c = &cfg.command;
+        let plan = Resolved {
+            events,
+            left,
+            right,
+            nav_left: generator.style_index(&cfg.navigation.left_style),
+            nav_right: generator.style_index(&cfg.navigation.right_style),
+            slow: generator.style_index(&c.slow_style),
+            straight: generator.style_index(&c.straight_style),
+            fast: generator.style_index(&c.fast_style),
+        };
         let n = generator.style_omega0().len();
-        Ok(Behaviour {
+        let waypoints = schedule.iter().filter(|e| e.goal.is_some()).count();
+        let b = Behaviour {
             heading: cfg.heading.clone(),
-            plan: Resolved { events, left, right },
+            command: cfg.command.clone(),
+            plan,
             next: 0,
             base_style: start,
             goal_rad: 0.0,
@@ -156,48 +277,324 @@ impl Behaviour {
             yaw_prev: 0.0,
             yaw_unwrapped: 0.0,
             weights: vec![0.0; n],
-        })
+            drive: Drive::Heading,
+            nav: Navigator::new(&cfg.navigation, waypoints.max(8)),
+            follow: None,
+            obstacles: Vec::new(),
+            others: vec![Agent::default(); robots],
+            velocity: VelocityEstimate::new(period_of(generator.omega0(0))),
+            walk: true,
+            walk_level: 1.0,
+            fade_s: fade_s.max(0.0),
+            clamped: 0,
+            command_seq: 0,
+        };
+        for (i, e) in schedule.iter().enumerate() {
+            if e.goal.is_some() {
+                b.need_turn_styles(&format!("schedule[{i}].goal"))?;
+            }
+            if e.cmd.is_some() {
+                b.need_command_styles(&format!("schedule[{i}].cmd"))?;
+            }
+        }
+        Ok(b)
     }
 
-    /// Apply due schedule events and the heading dynamics for robot `r` at loop time `t` (s);
-    /// `gait_on` is false during the start-up ramp (heading starts counting when it turns true).
-    pub fn step(&mut self, r: usize, t: f64, gait_on: bool, sense: &Sense, generator: &mut Generator) {
-        while let Some(&(at, style, goal)) = self.plan.events.get(self.next) {
-            if at > t {
+    /// The left/right styles of `[behaviour.navigation]` exist (`why`: what needs them).
+    fn need_turn_styles(&self, why: &str) -> Result<(), (String, String)> {
+        let c = self.nav.config();
+        for (k, s, name) in
+            [("left_style", self.plan.nav_left, &c.left_style), ("right_style", self.plan.nav_right, &c.right_style)]
+        {
+            if s.is_none() {
+                return Err((
+                    format!("behaviour.navigation.{k}"),
+                    format!("the model has no style '{name}' ({why} needs it)"),
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    /// The styles velocity commands use exist (`why`: what needs them).
+    pub fn need_command_styles(&self, why: &str) -> Result<(), (String, String)> {
+        self.need_turn_styles(why)?;
+        let c = &self.command;
+        for (k, s, name) in [
+            ("slow_style", self.plan.slow, &c.slow_style),
+            ("straight_style", self.plan.straight, &c.straight_style),
+            ("fast_style", self.plan.fast, &c.fast_style),
+        ] {
+            if s.is_none() {
+                return Err((
+                    format!("behaviour.command.{k}"),
+                    format!("the model has no style '{name}' ({why} needs it)"),
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    /// Gives robot `r` its task: start style (set on `generator` at once), waypoints, follow;
+    /// and the scene's `obstacles`. Errors name the key under `robot[r].task` (or the config
+    /// key the task needs). Allocates (set-up only).
+    pub fn set_task(
+        &mut self,
+        r: usize,
+        task: &RobotTask,
+        obstacles: &[Obstacle],
+        law: DistanceFrequency,
+        generator: &mut Generator,
+    ) -> Result<(), (String, String)> {
+        let key = |k: &str| format!("robot[{r}].task.{k}");
+        if let Some(name) = &task.style {
+            let s = generator
+                .style_index(name)
+                .ok_or_else(|| (key("style"), format!("the model has no style '{name}'")))?;
+            generator.start_in_style(r, s).map_err(|e| (key("style"), e.to_string()))?;
+            self.base_style = s;
+        }
+        for (i, g) in task.goals.iter().enumerate() {
+            if !g.iter().all(|v| v.is_finite()) {
+                return Err((format!("robot[{r}].task.goals[{i}]"), format!("expected [x, y] in metres, found {g:?}")));
+            }
+        }
+        if let Some(d) = task.follow_distance_m {
+            if !(d.is_finite() && d > 0.0) {
+                return Err((key("follow_distance_m"), format!("expected metres > 0, found {d}")));
+            }
+            if task.follow.is_none() {
+                return Err((key("follow_distance_m"), "needs `follow` (the robot to follow)".into()));
+            }
+        }
+        if let Some(l) = task.follow {
+            if l == r || l >= self.others.len() {
+                return Err((
+                    key("follow"),
+                    format!(
+                        "expected the index of another robot of the scene (0..{}, not {r}), found {l}",
+                        self.others.len()
+                    ),
+                ));
+            }
+            if !task.goals.is_empty() {
+                return Err((key("follow"), "a robot follows another or walks to `goals`, not both".into()));
+            }
+            self.need_turn_styles(&key("follow"))?;
+            self.follow = Some(Follow { leader: l, law, d_ref: task.follow_distance_m });
+            self.drive = Drive::Navigate;
+        }
+        if !task.goals.is_empty() {
+            self.need_turn_styles(&key("goals"))?;
+            self.nav = Navigator::new(self.nav.config(), task.goals.len().max(8));
+            self.nav.set_goals(&task.goals);
+            self.drive = Drive::Navigate;
+        }
+        self.obstacles = obstacles.to_vec();
+        Ok(())
+    }
+
+    /// The distance → frequency law of eq. 17 a follower uses (the CPG config's `[distance]`).
+    pub fn set_distance_law(&mut self, law: DistanceFrequency) {
+        if let Some(f) = &mut self.follow {
+            f.law = law;
+        }
+    }
+
+    /// The scene's robots as estimated in the previous tick (copied into the preallocated
+    /// buffer; entries beyond its length are ignored).
+    pub fn see(&mut self, agents: &[Agent]) {
+        for (o, a) in self.others.iter_mut().zip(agents) {
+            *o = *a;
+        }
+    }
+
+    /// A velocity command from outside the schedule (the keyboard) with its sequence number:
+    /// taken when the number changes; clamped into the limits (and counted).
+    pub fn command(&mut self, seq: u64, c: VelocityCommand) {
+        if seq == self.command_seq {
+            return;
+        }
+        self.command_seq = seq;
+        self.set_command(c);
+    }
+
+    fn set_command(&mut self, c: VelocityCommand) {
+        let (c, clamped) = self.command.clamp(c);
+        if clamped {
+            self.clamped += 1;
+        }
+        self.drive = Drive::Command(c);
+    }
+
+    /// This robot as the others see it: its estimated pose and velocity (`walking` false before
+    /// the first pose).
+    pub fn agent(&self, sense: &Sense) -> Agent {
+        match sense.pose {
+            Some(pose) => Agent { pose, velocity: self.velocity.velocity(), walking: true },
+            None => Agent::default(),
+        }
+    }
+
+    /// The gait's weight against the standing pose this robot's behaviour asks for, 0..=1 (1
+    /// while walking; fades to 0 after a stop).
+    pub fn gait_weight(&self) -> f64 {
+        super::smoothstep(self.walk_level)
+    }
+
+    /// What it did so far.
+    pub fn report(&self) -> BehaviourReport {
+        BehaviourReport {
+            goals_reached: self.nav.reached(),
+            arrived_s: self.nav.arrived_at(),
+            commands_clamped: self.clamped,
+        }
+    }
+
+    /// Apply due schedule events and the drive for robot `r` at loop time `t` (s), period `dt`
+    /// (s); `gait_on` is false during the start-up ramp (heading starts counting when it turns
+    /// true, goals and commands steer from then on).
+    pub fn step(&mut self, r: usize, t: f64, dt: f64, gait_on: bool, sense: &Sense, generator: &mut Generator) {
+        self.apply_events(r, t, generator);
+        if let Some(p) = sense.pose {
+            self.velocity.update(t, p.xy());
+        }
+        let drive = self.drive;
+        let u = match drive {
+            Drive::Heading => self.heading_turn(sense, gait_on),
+            Drive::Navigate => self.navigate(r, t, dt, gait_on, sense, generator),
+            Drive::Command(c) => Some(self.command_turn(c, generator.omega0(r))),
+        };
+        if dt > 0.0 {
+            let step = if self.fade_s > 0.0 { dt / self.fade_s } else { 1.0 };
+            let target = if self.walk { 1.0 } else { 0.0 };
+            self.walk_level += (target - self.walk_level).clamp(-step, step);
+        }
+        let Some(u) = u else {
+            return;
+        };
+        match drive {
+            Drive::Command(c) => self.speed_weights(c.vx),
+            _ => {
+                self.weights.iter_mut().for_each(|w| *w = 0.0);
+                self.weights[self.base_style] = 1.0;
+            }
+        }
+        let scale = 1.0 - u.abs();
+        self.weights.iter_mut().for_each(|w| *w *= scale);
+        let (left, right) = match drive {
+            Drive::Heading => (self.plan.left, self.plan.right),
+            _ => (self.plan.nav_left.unwrap_or(self.base_style), self.plan.nav_right.unwrap_or(self.base_style)),
+        };
+        let turn = if u > 0.0 { left } else { right };
+        self.weights[turn] += u.abs();
+        let _ = generator.morph_mut(r).set_target_barycentric(&self.weights);
+    }
+
+    fn apply_events(&mut self, r: usize, t: f64, generator: &mut Generator) {
+        while let Some(&e) = self.plan.events.get(self.next) {
+            if e.at_s > t {
                 break;
             }
-            if let Some(s) = style {
+            if let Some(s) = e.style {
                 self.base_style = s;
-                if !self.heading.enabled {
-                    let _ = generator.morph_mut(r).set_target_style(s);
-                }
             }
-            if let Some(g) = goal {
+            if let Some(g) = e.heading_rad {
                 self.goal_rad = g;
+                self.drive = Drive::Heading;
+                self.walk = true;
+            }
+            if let Some(g) = e.goal {
+                self.nav.set_goals(&[g]);
+                self.drive = Drive::Navigate;
+            }
+            if let Some(c) = e.cmd {
+                self.set_command(c);
+            }
+            if let (Some(s), Drive::Heading, false) = (e.style, self.drive, self.heading.enabled) {
+                // Nothing else sets the morph target then.
+                let _ = generator.morph_mut(r).set_target_style(s);
             }
             self.next += 1;
         }
-        let Some(imu) = sense.imu.as_ref() else {
-            return;
-        };
+    }
+
+    /// Heading hold: the turn blend, or `None` when it does not steer (then a scheduled style
+    /// is the morph target as it is).
+    fn heading_turn(&mut self, sense: &Sense, gait_on: bool) -> Option<f64> {
+        self.walk = true;
+        let imu = sense.imu.as_ref()?;
         let yaw = yaw_of(&imu.quat);
         if self.started {
             self.yaw_unwrapped += wrap_angle(yaw - self.yaw_prev);
         } else if gait_on {
             self.started = true;
         } else {
-            return;
+            return None;
         }
         self.yaw_prev = yaw;
         if !self.heading.enabled {
-            return;
+            return None;
         }
-        let u = (self.heading.gain * (self.goal_rad - self.yaw_unwrapped))
-            .clamp(-self.heading.max_blend, self.heading.max_blend);
+        Some(
+            (self.heading.gain * (self.goal_rad - self.yaw_unwrapped))
+                .clamp(-self.heading.max_blend, self.heading.max_blend),
+        )
+    }
+
+    /// Goals (or following): the navigator's turn blend; stops at the last waypoint.
+    fn navigate(
+        &mut self,
+        r: usize,
+        t: f64,
+        dt: f64,
+        gait_on: bool,
+        sense: &Sense,
+        generator: &mut Generator,
+    ) -> Option<f64> {
+        let pose = sense.pose?;
+        if !gait_on {
+            return Some(0.0);
+        }
+        let period = period_of(generator.omega0(r));
+        let (goal, ignore) = match self.follow {
+            Some(f) => {
+                let leader = self.others[f.leader];
+                let lp = leader.pose.xy();
+                let d = pose.distance_to(lp);
+                let bearing = (lp[1] - pose.y).atan2(lp[0] - pose.x);
+                let ahead = if wrap_angle(bearing - pose.yaw).cos() >= 0.0 { d } else { -d };
+                let law = DistanceFrequency { d_ref_m: f.d_ref.unwrap_or(f.law.d_ref_m), ..f.law };
+                let w = law.omega0(ahead, generator.omega0(f.leader));
+                generator.set_omega0(r, Some(w));
+                (Some(lp), Some(f.leader))
+            }
+            None => (None, None),
+        };
+        let around = Surroundings { others: &self.others, me: r, ignore, obstacles: &self.obstacles };
+        let steer = self.nav.step(t, dt, period, pose, self.velocity.velocity(), goal, &around);
+        self.walk = steer.walk;
+        Some(steer.turn)
+    }
+
+    /// A velocity command's turn blend (and walk or stand).
+    fn command_turn(&mut self, c: VelocityCommand, omega0: f64) -> f64 {
+        self.walk = !self.command.stands(c);
+        let w = self.nav.omega_max(period_of(omega0));
+        let max = self.nav.config().max_blend;
+        (c.wz / w).clamp(-max, max)
+    }
+
+    /// The straight-style blend for forward speed `vx` into `self.weights`.
+    fn speed_weights(&mut self, vx: f64) {
         self.weights.iter_mut().for_each(|w| *w = 0.0);
-        self.weights[self.base_style] += 1.0 - u.abs();
-        let turn = if u > 0.0 { self.plan.left } else { self.plan.right };
-        self.weights[turn] += u.abs();
-        let _ = generator.morph_mut(r).set_target_barycentric(&self.weights);
+        let (Some(slow), Some(mid), Some(fast)) = (self.plan.slow, self.plan.straight, self.plan.fast) else {
+            self.weights[self.base_style] = 1.0;
+            return;
+        };
+        let u = self.command.speed_path(vx);
+        let (a, b, f) = if u <= 1.0 { (slow, mid, u) } else { (mid, fast, u - 1.0) };
+        self.weights[a] += 1.0 - f;
+        self.weights[b] += f;
     }
 }

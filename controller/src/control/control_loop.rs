@@ -12,22 +12,32 @@
 //! stop request, the stopping phases — fade the gait out, sit down — run before the loop ends
 //! and `finish` commands the final state (see [`super::sequence`]). Without one (simulation)
 //! the timed start-up ramp and the immediate end are as they always were.
+//!
+//! Several robots ([`ControlLoop::with_tasks`]): each robot has its own task (goals, start
+//! style, follow) and the scene's obstacles; the loop keeps what every robot estimated of
+//! itself in the previous tick (pose, velocity: an [`Agent`] each) and hands it to every
+//! robot's behaviour, which avoids the others. A [`SharedCommand`] ([`ControlLoop::with_command`])
+//! brings velocity commands from another thread (the keyboard) into every robot's behaviour.
 
 use std::time::Duration;
 
 use firmware_bridge::sensors::Indicator;
 
 use super::clock::LoopClock;
+use super::command::SharedCommand;
 use super::config::ControlConfig;
 use super::plant::{backend_entered_safe_state, Advance, Plant, PlantError};
+use super::pose::{Agent, Obstacle};
 use super::reload::Reload;
 use super::robot_loop::{RobotLoop, TickContext};
 use super::safety::SafeReason;
 use super::sequence::{LoopEvent, Phase, PoseCmd, Sequence};
 use super::summary::{HardwareSummary, RunSummary, StopReason};
+use super::task::RobotTask;
 use super::telemetry::Telemetry;
 use super::watch::{ConfigSource, NoWatch};
-use super::{smoothstep, ControlError};
+use super::{smoothstep, ControlConfigError, ControlError};
+use crate::cpg::coupling::DistanceFrequency;
 use crate::generator::Generator;
 
 /// Options of one run.
@@ -85,6 +95,8 @@ pub struct ControlLoop<'a> {
     fault_tick: Option<u64>,
     safe_state_tick: Option<u64>,
     seq: Option<Sequence<'a>>,
+    agents: Vec<Agent>,
+    command: Option<&'a SharedCommand>,
 }
 
 impl<'a> ControlLoop<'a> {
@@ -135,7 +147,68 @@ impl<'a> ControlLoop<'a> {
             fault_tick: None,
             safe_state_tick: None,
             seq: None,
+            agents: vec![Agent::default(); n],
+            command: None,
         })
+    }
+
+    /// Gives robot `i` the task `tasks[i]` (robots beyond `tasks` keep none: the control config
+    /// alone decides) and every robot the scene's `obstacles` (world frame). A task's start
+    /// style is set on the generator at once. Errors name the key, `robot[i].task.<key>`; more
+    /// tasks than robots is an error too. Followers use the default `[distance]` law until
+    /// [`ControlLoop::with_distance_law`].
+    pub fn with_tasks(mut self, tasks: &[RobotTask], obstacles: &[Obstacle]) -> Result<Self, ControlError> {
+        let n = self.robots.len();
+        let bad = |key: String, reason: String| {
+            ControlError::Config(ControlConfigError::Key { path: self.cfg.path.clone(), key, reason })
+        };
+        if tasks.len() > n {
+            return Err(bad(format!("robot[{n}].task"), format!("{} tasks for {n} robots", tasks.len())));
+        }
+        for (i, o) in obstacles.iter().enumerate() {
+            if !(o.x.is_finite() && o.y.is_finite() && o.radius.is_finite() && o.radius > 0.0) {
+                return Err(bad(
+                    format!("obstacle[{i}]"),
+                    format!("expected a finite centre and a radius > 0 m, found {o:?}"),
+                ));
+            }
+        }
+        let law = DistanceFrequency::from_config(&crate::config::cpg::DistanceConfig::default());
+        for r in 0..n {
+            let none = RobotTask::default();
+            let task = tasks.get(r).unwrap_or(&none);
+            self.robots[r]
+                .behaviour_mut()
+                .set_task(r, task, obstacles, law, self.generator)
+                .map_err(|(k, why)| bad(k, why))?;
+        }
+        Ok(self)
+    }
+
+    /// The distance → frequency law of eq. 17 for followers (the CPG config's `[distance]`).
+    pub fn with_distance_law(mut self, law: DistanceFrequency) -> Self {
+        for rl in &mut self.robots {
+            rl.behaviour_mut().set_distance_law(law);
+        }
+        self
+    }
+
+    /// Velocity commands from `cmd` (e.g. the keyboard's thread) for every robot, taken when
+    /// they change; `cmd`'s quit request ends the run as a stop request. The model needs the
+    /// styles `[behaviour.command]` names (an error naming the key otherwise).
+    pub fn with_command(mut self, cmd: &'a SharedCommand) -> Result<Self, ControlError> {
+        for rl in &self.robots {
+            rl.behaviour_ref().need_command_styles("--teleop").map_err(|(key, reason)| {
+                ControlError::Config(ControlConfigError::Key { path: self.cfg.path.clone(), key, reason })
+            })?;
+        }
+        self.command = Some(cmd);
+        Ok(self)
+    }
+
+    /// What every robot estimated of itself after the last tick (pose, velocity), robot order.
+    pub fn agents(&self) -> &[Agent] {
+        &self.agents
     }
 
     /// Runs the hardware start/stop sequence `seq` around the gait (see the module docs); the
@@ -192,7 +265,8 @@ impl<'a> ControlLoop<'a> {
             self.clock.start();
             self.started = true;
         }
-        if (self.opts.stop)() && !self.begin_stop(k, t, StopReason::StopRequested) {
+        let quit = self.command.is_some_and(SharedCommand::quit_requested);
+        if ((self.opts.stop)() || quit) && !self.begin_stop(k, t, StopReason::StopRequested) {
             return Ok(self.stop.as_ref());
         }
         if self.sequence_step(k, t) {
@@ -256,10 +330,15 @@ impl<'a> ControlLoop<'a> {
 
     /// Every robot's tick and telemetry row. True if a bus fault ended the run in this tick.
     fn tick_robots(&mut self, ctx: &TickContext) -> Result<bool, ControlError> {
+        let cmd = self.command.map(SharedCommand::get);
         for r in 0..self.robots.len() {
             let rl = &mut self.robots[r];
             if rl.is_safe() {
                 continue;
+            }
+            rl.behaviour_mut().see(&self.agents);
+            if let Some((seq, c)) = cmd {
+                rl.behaviour_mut().command(seq, c);
             }
             if let Err(e) = rl.tick(r, ctx, self.plant, self.generator) {
                 self.bus_fault(ctx.k, e.to_string(), backend_entered_safe_state(&e));
@@ -274,6 +353,10 @@ impl<'a> ControlLoop<'a> {
                     self.telemetry_failed(ctx, e)?;
                 }
             }
+        }
+        // The others see this tick's estimates from the next tick on.
+        for (a, rl) in self.agents.iter_mut().zip(&self.robots) {
+            *a = rl.agent();
         }
         Ok(false)
     }

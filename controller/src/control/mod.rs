@@ -6,7 +6,8 @@
 //!    hooks).
 //! 2. [`sense`]: one robot's readings per tick (joints, IMU, contacts, base pose).
 //! 3. [`odometry`]: distance, speed, drift, heading change, turning radius from the base pose.
-//! 4. [`behaviour`]: timed style changes and the heading dynamics (steering by morphing).
+//! 4. [`behaviour`]: timed style changes and what steers by morphing: heading hold, goals with
+//!    avoidance ([`navigation`], eq. 13–16) and velocity commands ([`command`]).
 //! 5. [`feedback`]: sensory feedback on the gait (phase resetting from foot contacts, IMU posture
 //!    feedback onto hips and ankles, the fall detector switch).
 //! 6. [`joint_plan`]: generator channels → bus joints around the standing pose.
@@ -27,11 +28,13 @@
 pub mod attitude;
 pub mod behaviour;
 pub mod clock;
+pub mod command;
 pub mod config;
 pub mod control_loop;
 pub mod feedback;
 pub mod joint_plan;
 pub mod motion;
+pub mod navigation;
 pub mod odometry;
 pub mod plant;
 pub mod pose;

@@ -54,3 +54,75 @@ pub struct Obstacle {
     /// Radius of the footprint, m.
     pub radius: f64,
 }
+
+/// A planar velocity estimate from the pose over time: the position differenced tick to tick
+/// and low-pass filtered (first order, time constant `tau_s`), so the step-to-step sway of the
+/// torso averages out. Metres per second, world frame. Allocation-free, `Copy`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct VelocityEstimate {
+    tau_s: f64,
+    last: Option<(f64, [f64; 2])>,
+    v: [f64; 2],
+}
+
+impl VelocityEstimate {
+    /// An estimate with filter time constant `tau_s`, s (e.g. one gait cycle); no sample yet.
+    pub fn new(tau_s: f64) -> Self {
+        VelocityEstimate { tau_s: if tau_s.is_finite() && tau_s > 0.0 { tau_s } else { 0.5 }, last: None, v: [0.0; 2] }
+    }
+
+    /// Feeds the position `p` (m, world frame) at time `t` (s); the new estimate, m/s. A
+    /// repeated or earlier time changes nothing.
+    pub fn update(&mut self, t: f64, p: [f64; 2]) -> [f64; 2] {
+        if let Some((t0, p0)) = self.last {
+            let dt = t - t0;
+            if !(dt > 0.0) {
+                return self.v;
+            }
+            let a = 1.0 - (-dt / self.tau_s).exp();
+            for k in 0..2 {
+                self.v[k] += ((p[k] - p0[k]) / dt - self.v[k]) * a;
+            }
+        }
+        self.last = Some((t, p));
+        self.v
+    }
+
+    /// The present estimate, m/s (zero before two samples).
+    pub fn velocity(&self) -> [f64; 2] {
+        self.v
+    }
+
+    /// True once at least one sample was fed.
+    pub fn has_samples(&self) -> bool {
+        self.last.is_some()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_velocity_estimate_converges_through_sway() {
+        let mut e = VelocityEstimate::new(0.6);
+        let dt = 0.008;
+        for k in 0..2000 {
+            let t = k as f64 * dt;
+            // 0.2 m/s along +X, with a 3 cm sideways sway at 1.7 Hz.
+            let p = [0.2 * t, 0.03 * (std::f64::consts::TAU * 1.7 * t).sin()];
+            e.update(t, p);
+        }
+        let v = e.velocity();
+        assert!((v[0] - 0.2).abs() < 1e-3, "{v:?}");
+        assert!(v[1].abs() < 0.07, "{v:?}");
+        assert_eq!(e.update(15.0, [0.0, 0.0]), v, "an earlier time changes nothing");
+    }
+
+    #[test]
+    fn distances() {
+        let p = Pose2 { x: 1.0, y: 2.0, yaw: 0.0 };
+        assert_eq!(p.xy(), [1.0, 2.0]);
+        assert!((p.distance_to([4.0, 6.0]) - 5.0).abs() < 1e-12);
+    }
+}

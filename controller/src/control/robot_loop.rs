@@ -84,7 +84,15 @@ impl RobotLoop {
             .enumerate()
             .fold((0, f64::MIN), |b, (i, &w)| if w > b.1 { (i, w) } else { b })
             .0;
-        let behaviour = Behaviour::new(&cfg.behaviour, &cfg.schedule, generator, start).map_err(setup)?;
+        let behaviour = Behaviour::new(
+            &cfg.behaviour,
+            &cfg.schedule,
+            generator,
+            start,
+            generator.robots(),
+            cfg.startup.gait_fade_s,
+        )
+        .map_err(setup)?;
         Ok(RobotLoop {
             plan,
             filter: SafetyFilter::new(lim),
@@ -102,6 +110,24 @@ impl RobotLoop {
             from_stand: vec![0.0; names.len()],
             first_done: false,
         })
+    }
+
+    /// The robot's behaviour, read-only.
+    pub fn behaviour_ref(&self) -> &Behaviour {
+        &self.behaviour
+    }
+
+    /// The robot's behaviour (tasks, commands, what the others are doing).
+    pub fn behaviour_mut(&mut self) -> &mut Behaviour {
+        &mut self.behaviour
+    }
+
+    /// This robot as the others see it after its last tick: its estimated pose and velocity;
+    /// `walking` false once it is in its safe state.
+    pub fn agent(&self) -> super::pose::Agent {
+        let mut a = self.behaviour.agent(&self.sense);
+        a.walking &= !self.is_safe();
+        a
     }
 
     /// True once the robot is in its safe state (it is skipped from then on).
@@ -153,14 +179,16 @@ impl RobotLoop {
             self.enter_safe(r, c.k, SafeReason::Fall, Some(c.on_fall), plant);
             return Ok(());
         }
-        self.behaviour.step(r, c.t, c.gait_on, &self.sense, generator);
         if !c.stand_only {
+            self.behaviour.step(r, c.t, c.dt, c.gait_on, &self.sense, generator);
             self.feedback.phase_reset(r, c.t, c.gait_from_s, &self.sense, generator);
         }
-        self.plan.command(c.gain, generator.targets(r), &mut self.cmd);
+        // The behaviour's own stop (a goal reached, a zero command) fades the gait out.
+        let gain = c.gain * self.behaviour.gait_weight();
+        self.plan.command(gain, generator.targets(r), &mut self.cmd);
         self.apply_pose(c);
         let feet = self.sense.contacts.map(|f| [f.left.in_contact, f.right.in_contact]);
-        self.feedback.posture(self.sense.imu.as_ref(), feet, c.dt, c.gain, &mut self.cmd);
+        self.feedback.posture(self.sense.imu.as_ref(), feet, c.dt, gain, &mut self.cmd);
         self.filter.filter(c.t, c.dt, &self.cmd, &mut self.out);
         self.record_first_step();
         plant.actuate(r, &self.out)
@@ -281,6 +309,7 @@ impl RobotLoop {
         s.final_height_m = self.sense.base.map_or(f64::NAN, |b| b.height());
         s.odometry = self.odometry.summary();
         s.phase_resets = self.feedback.resets();
+        s.behaviour = self.behaviour.report();
         (s, self.failure.clone())
     }
 }

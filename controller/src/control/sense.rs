@@ -30,7 +30,14 @@ pub struct Sense {
 impl Sense {
     /// Buffers for `joints` joints.
     pub fn new(joints: usize) -> Self {
-        Self { joints: vec![JointState::default(); joints], imu: None, contacts: None, base: None, board: None, pose: None }
+        Self {
+            joints: vec![JointState::default(); joints],
+            imu: None,
+            contacts: None,
+            base: None,
+            board: None,
+            pose: None,
+        }
     }
 
     /// Torso tilt from vertical, rad: the IMU's if present, else `None` (no fall detection).

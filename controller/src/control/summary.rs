@@ -116,6 +116,8 @@ pub struct RobotSummary {
     /// Ground-truth odometry up to the end or the fall (see [`super::odometry`]; all NaN
     /// without ground truth, e.g. on hardware).
     pub odometry: OdometrySummary,
+    /// Goals reached and commands clamped (see [`super::behaviour`]).
+    pub behaviour: super::behaviour::BehaviourReport,
 }
 
 impl RobotSummary {

@@ -49,6 +49,8 @@ pub struct Built {
     pub generator: Generator,
     /// Stability warnings about the CPG config, each prefixed with its file.
     pub warnings: Vec<String>,
+    /// The CPG config's distance → frequency law (eq. 17), for followers.
+    pub distance: crate::cpg::coupling::DistanceFrequency,
 }
 
 impl Built {
@@ -96,7 +98,8 @@ pub fn generator(cfg: &ControlConfig, model: Option<&Path>, robots: usize) -> Re
         g.start_in_style(r, style)
             .map_err(|e| ScenarioError::Generator { context: context(), message: e.to_string() })?;
     }
-    Ok(Built { model, generator: g, warnings })
+    let distance = crate::cpg::coupling::DistanceFrequency::from_config(&cpg.distance);
+    Ok(Built { model, generator: g, warnings, distance })
 }
 
 /// What `--watch` checks reloads against: the configs as loaded and the loop's joints.

@@ -34,6 +34,9 @@ pub use report::Report;
 pub use sim::{Perturbations, PushSpec};
 
 use crate::control::behaviour::ScheduleEvent;
+use crate::control::command::SharedCommand;
+use crate::control::pose::Obstacle;
+use crate::control::task::RobotTask;
 
 /// Default run length, simulated seconds (the 60 s straight walk).
 pub const DEFAULT_DURATION_S: f64 = 60.0;
@@ -137,6 +140,13 @@ pub struct Scenario {
     pub stand: bool,
     /// Events added to the control config's `[[schedule]]` (kept in time order).
     pub schedule: Vec<ScheduleEvent>,
+    /// Waypoints (m, world frame) for every robot whose task has no goals of its own
+    /// (`--goal`): walked in order, the robot stands at the last one.
+    pub goals: Vec<[f64; 2]>,
+    /// Each robot's own task (robot order; robots beyond the list have none).
+    pub tasks: Vec<RobotTask>,
+    /// Obstacles the robots avoid (circles on the floor, world frame).
+    pub obstacles: Vec<Obstacle>,
     /// Pushes, floor friction and initial joint offsets (simulation).
     #[cfg(feature = "sim")]
     pub perturbations: Perturbations,
@@ -154,6 +164,9 @@ impl Default for Scenario {
             duration_s: DEFAULT_DURATION_S,
             stand: false,
             schedule: Vec::new(),
+            goals: Vec::new(),
+            tasks: Vec::new(),
+            obstacles: Vec::new(),
             #[cfg(feature = "sim")]
             perturbations: Perturbations::default(),
         }
@@ -163,13 +176,52 @@ impl Default for Scenario {
 impl Scenario {
     /// Adds a style change at `at_s` (s) to the schedule.
     pub fn style_at(mut self, at_s: f64, style: &str) -> Self {
-        self.schedule.push(ScheduleEvent { at_s, style: Some(style.to_string()), heading_deg: None });
+        self.schedule.push(ScheduleEvent { at_s, style: Some(style.to_string()), ..ScheduleEvent::default() });
         self
+    }
+
+    /// Adds a goal (m, world frame) at `at_s` (s): every robot walks there and stands.
+    pub fn goal_at(mut self, at_s: f64, x: f64, y: f64) -> Self {
+        self.schedule.push(ScheduleEvent { at_s, goal: Some([x, y]), ..ScheduleEvent::default() });
+        self
+    }
+
+    /// Adds a velocity command at `at_s` (s): forward `vx` m/s, turn `wz` rad/s (+ = left).
+    pub fn cmd_at(mut self, at_s: f64, vx: f64, wz: f64) -> Self {
+        self.schedule.push(ScheduleEvent { at_s, cmd: Some([vx, wz]), ..ScheduleEvent::default() });
+        self
+    }
+
+    /// Adds a waypoint (m, world frame) for every robot without goals of its own.
+    pub fn goal(mut self, x: f64, y: f64) -> Self {
+        self.goals.push([x, y]);
+        self
+    }
+
+    /// Adds an obstacle: a circle of `radius` m at (`x`, `y`) m, world frame.
+    pub fn obstacle(mut self, x: f64, y: f64, radius: f64) -> Self {
+        self.obstacles.push(Obstacle { x, y, radius });
+        self
+    }
+
+    /// Each robot's task for a run on `robots` robots: `tasks`, padded, with `goals` given to
+    /// every robot that has neither goals nor a robot to follow.
+    pub fn robot_tasks(&self, robots: usize) -> Vec<RobotTask> {
+        let mut t = self.tasks.clone();
+        if t.len() < robots {
+            t.resize(robots, RobotTask::default());
+        }
+        for task in &mut t {
+            if task.goals.is_empty() && task.follow.is_none() {
+                task.goals.clone_from(&self.goals);
+            }
+        }
+        t
     }
 
     /// Adds a heading goal (degrees from the start heading, + = left) at `at_s` (s).
     pub fn heading_at(mut self, at_s: f64, heading_deg: f64) -> Self {
-        self.schedule.push(ScheduleEvent { at_s, style: None, heading_deg: Some(heading_deg) });
+        self.schedule.push(ScheduleEvent { at_s, heading_deg: Some(heading_deg), ..ScheduleEvent::default() });
         self
     }
 
@@ -181,6 +233,18 @@ impl Scenario {
         }
         if self.robots == Some(0) {
             return Err(ScenarioError::Invalid("--robots: expected at least 1, found 0".into()));
+        }
+        for g in &self.goals {
+            if !g.iter().all(|v| v.is_finite()) {
+                return Err(ScenarioError::Invalid(format!("--goal: expected X,Y in metres, found {g:?}")));
+            }
+        }
+        for e in &self.schedule {
+            if let Some(g) = e.goal {
+                if !g.iter().all(|v| v.is_finite()) {
+                    return Err(ScenarioError::Invalid(format!("--goal-at: expected X,Y in metres, found {g:?}")));
+                }
+            }
         }
         Ok(())
     }
@@ -197,6 +261,14 @@ impl Scenario {
                 cfg.path.display()
             )));
         }
+        for e in &self.schedule {
+            if let Some([vx, wz]) = e.cmd {
+                let c = crate::control::command::VelocityCommand { vx, wz };
+                cfg.behaviour.command.check("--cmd-at", c).map_err(|(k, why)| {
+                    ScenarioError::Invalid(format!("{k}: {why} (limits in {})", cfg.path.display()))
+                })?;
+            }
+        }
         Ok(cfg)
     }
 }
@@ -211,6 +283,7 @@ pub struct Runner<'s> {
     view: bool,
     record: Option<PathBuf>,
     stop: &'s (dyn Fn() -> bool + Sync),
+    command: Option<&'s SharedCommand>,
 }
 
 impl std::fmt::Debug for Runner<'_> {
@@ -233,7 +306,16 @@ fn never() -> bool {
 impl<'s> Runner<'s> {
     /// A runner for `scenario`: no outputs, lock-step in simulation, never stopped from outside.
     pub fn new(scenario: &'s Scenario) -> Self {
-        Runner { scenario, telemetry: None, watch: false, realtime: false, view: false, record: None, stop: &never }
+        Runner {
+            scenario,
+            telemetry: None,
+            watch: false,
+            realtime: false,
+            view: false,
+            record: None,
+            stop: &never,
+            command: None,
+        }
     }
 
     /// The scenario it runs.
@@ -268,6 +350,13 @@ impl<'s> Runner<'s> {
     /// Record the simulation as PNG frames (and an mp4 with ffmpeg) into `dir`.
     pub fn record(mut self, dir: Option<PathBuf>) -> Self {
         self.record = dir;
+        self
+    }
+
+    /// Velocity commands (and the end request) from another thread, e.g. the keyboard
+    /// (`--teleop`), for every robot.
+    pub fn command(mut self, cmd: Option<&'s SharedCommand>) -> Self {
+        self.command = cmd;
         self
     }
 

@@ -39,6 +39,9 @@ impl Report {
             m.insert("clamped".into(), r.clamped.into());
             m.insert("rate_limited".into(), r.rate_limited.into());
             m.insert("phase_resets".into(), r.phase_resets.into());
+            m.insert("goals_reached".into(), r.behaviour.goals_reached.into());
+            m.insert("arrived_s".into(), r.behaviour.arrived_s.into());
+            m.insert("commands_clamped".into(), r.behaviour.commands_clamped.into());
         }
         v
     }
@@ -151,9 +154,13 @@ impl Report {
             .enumerate()
             .map(|(i, r)| {
                 let o = &r.odometry;
-                let fall = r
+                let mut fall = r
                     .fall_tick
                     .map_or_else(|| "no fall".to_string(), |k| format!("FELL at {:.2} s", k as f64 * s.dt_s));
+                if let Some(at) = r.behaviour.arrived_s {
+                    let [x, y] = o.end_xy_m;
+                    fall = format!("{fall}, arrived at {at:.1} s, ends at ({x:.2}, {y:.2}) m");
+                }
                 format!(
                     "walk robot {i}: {:.2} m forward in {:.1} s, mean speed {:.3} m/s (from {:.1} s), lateral drift {:+.3} m ({:.1} %), heading change {:+.1} deg, {fall}",
                     o.distance_m,

@@ -193,15 +193,30 @@ impl Runner<'_> {
             stop: self.stop,
             styles: &styles,
         };
-        let summary = if self.watch {
+        let tasks = s.robot_tasks(n);
+        let mut watcher = None;
+        if self.watch {
             let base =
                 build::watch_base(&cfg, &built.model, &built.generator, plant.world.joint_names(0).unwrap_or(&[]))?;
-            let (mut w, line) = build::file_watcher(base)?;
+            let (w, line) = build::file_watcher(base)?;
             eprintln!("{line}");
-            control::run_watched(&mut plant, &cfg, &mut built.generator, &opts, tel.as_mut(), &mut w)?
-        } else {
-            control::run(&mut plant, &cfg, &mut built.generator, &opts, tel.as_mut())?
-        };
+            watcher = Some(w);
+        }
+        let law = built.distance;
+        let mut l = control::ControlLoop::new(&mut plant, &cfg, &mut built.generator, &opts)?
+            .with_tasks(&tasks, &s.obstacles)?
+            .with_distance_law(law);
+        if let Some(c) = self.command {
+            l = l.with_command(c)?;
+        }
+        if let Some(w) = watcher.as_mut() {
+            l = l.with_source(w);
+        }
+        if let Some(t) = tel.as_mut() {
+            l = l.with_telemetry(t)?;
+        }
+        l.run_to_end()?;
+        let summary = l.finish()?;
         // The hooks that can fail are the outputs: the recorder, else the viewer.
         let flag = || self.record.as_ref().map_or("--view".into(), |d| format!("--record {}", d.display()));
         if let control::StopReason::PlantFailed(e) = &summary.stop {
