@@ -176,6 +176,9 @@ struct Follow {
     law: DistanceFrequency,
     /// `follow_distance_m` of the task, else the CPG config's `distance.d_ref_m`.
     d_ref: Option<f64>,
+    /// Standing: closer than the distance less `arrive_m` (the leader stopped), until the
+    /// leader is further than the distance again.
+    standing: bool,
 }
 
 /// What a robot's behaviour did (for the summary).
@@ -381,7 +384,7 @@ impl Behaviour {
                 return Err((key("follow"), "a robot follows another or walks to `goals`, not both".into()));
             }
             self.need_turn_styles(&key("follow"))?;
-            self.follow = Some(Follow { leader: l, law, d_ref: task.follow_distance_m });
+            self.follow = Some(Follow { leader: l, law, d_ref: task.follow_distance_m, standing: false });
             self.drive = Drive::Navigate;
         }
         if !task.goals.is_empty() {
@@ -557,16 +560,27 @@ impl Behaviour {
             return Some(0.0);
         }
         let period = period_of(generator.omega0(r));
-        let (goal, ignore) = match self.follow {
+        let arrive = self.nav.config().arrive_m;
+        let (goal, ignore) = match self.follow.as_mut() {
             Some(f) => {
                 let leader = self.others[f.leader];
                 let lp = leader.pose.xy();
                 let d = pose.distance_to(lp);
                 let bearing = (lp[1] - pose.y).atan2(lp[0] - pose.x);
                 let ahead = if wrap_angle(bearing - pose.yaw).cos() >= 0.0 { d } else { -d };
-                let law = DistanceFrequency { d_ref_m: f.d_ref.unwrap_or(f.law.d_ref_m), ..f.law };
+                let d_ref = f.d_ref.unwrap_or(f.law.d_ref_m);
+                let law = DistanceFrequency { d_ref_m: d_ref, ..f.law };
                 let w = law.omega0(ahead, generator.omega0(f.leader));
                 generator.set_omega0(r, Some(w));
+                if d < d_ref - arrive {
+                    f.standing = true;
+                } else if d > d_ref {
+                    f.standing = false;
+                }
+                if f.standing {
+                    self.walk = false;
+                    return Some(0.0);
+                }
                 (Some(lp), Some(f.leader))
             }
             None => (None, None),

@@ -13,6 +13,9 @@
 //!   distance between the two centres less twice `body_radius_m`; for an obstacle (a circle) the
 //!   distance to its edge less `body_radius_m`, and σ = σ_φ + the half-angle the circle subtends,
 //!   so a wide obstacle repels over its whole width. A repeller: its slope at Δφ = 0 is positive.
+//!   Δφ is shifted by `pass_bias_rad`: a thing exactly ahead (the unstable balance of the
+//!   symmetric repeller, e.g. an obstacle on the line to the goal, or two robots meeting head-on)
+//!   is passed keeping it on the right; 0 gives the paper's symmetric form.
 //! - **predicted collision** (eq. 16) per walking robot: with `r = p − p_j`, `v = v − v_j`,
 //!   `t* = max(0, −r·v/|v|²)` and the point `p_c = p_j + v_j t*`, the same form with Δφ and `d`
 //!   taken toward `p_c`.
@@ -55,6 +58,9 @@ pub struct NavigationConfig {
     pub sigma_d_m: f64,
     /// Radius of the robot's own footprint, m (subtracted from the distances to others).
     pub body_radius_m: f64,
+    /// Shift of Δφ in the repellers, rad: a thing straight ahead is passed on the robot's left
+    /// side (it stays on the right); 0: symmetric.
+    pub pass_bias_rad: f64,
     /// Heading filter time constant, in gait cycles (the paper: one).
     pub filter_cycles: f64,
     /// Turn rate at full blend toward a curved style, rad/s; `None`: 45° per gait cycle.
@@ -78,6 +84,7 @@ impl Default for NavigationConfig {
             sigma_phi_rad: 0.6,
             sigma_d_m: 0.8,
             body_radius_m: 0.12,
+            pass_bias_rad: 0.1,
             filter_cycles: 1.0,
             omega_max_rad_s: None,
             max_blend: 1.0,
@@ -93,7 +100,8 @@ impl NavigationConfig {
     pub fn validate(&self) -> Result<(), (String, String)> {
         let key = |k: &str| format!("behaviour.navigation.{k}");
         let non_negative = [("k_goal", self.k_goal), ("k_avoid", self.k_avoid), ("k_pcoll", self.k_pcoll)];
-        for (k, v) in non_negative.into_iter().chain([("body_radius_m", self.body_radius_m)]) {
+        let more = [("body_radius_m", self.body_radius_m), ("pass_bias_rad", self.pass_bias_rad)];
+        for (k, v) in non_negative.into_iter().chain(more) {
             if !(v.is_finite() && v >= 0.0) {
                 return Err((key(k), format!("expected a finite number >= 0, found {v}")));
             }
@@ -137,6 +145,8 @@ pub struct Gains {
     pub sigma_d_m: f64,
     /// Own footprint radius, m.
     pub body_radius_m: f64,
+    /// Shift of Δφ, rad (see [`NavigationConfig::pass_bias_rad`]).
+    pub pass_bias_rad: f64,
 }
 
 impl From<&NavigationConfig> for Gains {
@@ -148,6 +158,7 @@ impl From<&NavigationConfig> for Gains {
             sigma_phi_rad: c.sigma_phi_rad,
             sigma_d_m: c.sigma_d_m,
             body_radius_m: c.body_radius_m,
+            pass_bias_rad: c.pass_bias_rad,
         }
     }
 }
@@ -165,10 +176,11 @@ pub fn h_goal(pose: Pose2, goal: [f64; 2]) -> f64 {
 }
 
 /// The repeller of eq. 15 for a thing at bearing `bearing` (rad, world frame) and distance
-/// `d_m` (m, already less the radii), with angular width `sigma_phi` (rad) and distance width
-/// `sigma_d` (m), for a robot heading `heading` (rad). Dimensionless.
-pub fn repeller(heading: f64, bearing: f64, d_m: f64, sigma_phi: f64, sigma_d: f64) -> f64 {
-    let dphi = wrap_angle(heading - bearing);
+/// `d_m` (m, already less the radii), with angular width `sigma_phi` (rad), distance width
+/// `sigma_d` (m) and Δφ shifted by `bias` (rad), for a robot heading `heading` (rad).
+/// Dimensionless.
+pub fn repeller(heading: f64, bearing: f64, d_m: f64, sigma_phi: f64, sigma_d: f64, bias: f64) -> f64 {
+    let dphi = wrap_angle(heading - bearing + bias);
     let d = d_m.max(0.0);
     dphi.sin() * (-dphi * dphi / (2.0 * sigma_phi * sigma_phi)).exp() * (-d * d / (2.0 * sigma_d * sigma_d)).exp()
 }
@@ -217,12 +229,12 @@ pub fn heading_rate(g: &Gains, pose: Pose2, velocity: [f64; 2], goal: Option<[f6
         let q = a.pose.xy();
         let bearing = (q[1] - p[1]).atan2(q[0] - p[0]);
         let d = pose.distance_to(q) - 2.0 * g.body_radius_m;
-        rate += g.k_avoid * repeller(pose.yaw, bearing, d, g.sigma_phi_rad, g.sigma_d_m);
+        rate += g.k_avoid * repeller(pose.yaw, bearing, d, g.sigma_phi_rad, g.sigma_d_m, g.pass_bias_rad);
         if a.walking && g.k_pcoll > 0.0 {
             let c = collision_point(p, velocity, q, a.velocity);
             let bearing = (c[1] - p[1]).atan2(c[0] - p[0]);
             let d = pose.distance_to(c) - g.body_radius_m;
-            rate += g.k_pcoll * repeller(pose.yaw, bearing, d, g.sigma_phi_rad, g.sigma_d_m);
+            rate += g.k_pcoll * repeller(pose.yaw, bearing, d, g.sigma_phi_rad, g.sigma_d_m, g.pass_bias_rad);
         }
     }
     for o in around.obstacles {
@@ -230,7 +242,7 @@ pub fn heading_rate(g: &Gains, pose: Pose2, velocity: [f64; 2], goal: Option<[f6
         let bearing = (o.y - p[1]).atan2(o.x - p[0]);
         let half = if centre > o.radius { (o.radius / centre).asin() } else { FRAC_PI_2 };
         let d = centre - o.radius - g.body_radius_m;
-        rate += g.k_avoid * repeller(pose.yaw, bearing, d, g.sigma_phi_rad + half, g.sigma_d_m);
+        rate += g.k_avoid * repeller(pose.yaw, bearing, d, g.sigma_phi_rad + half, g.sigma_d_m, g.pass_bias_rad);
     }
     rate
 }
@@ -405,7 +417,7 @@ mod tests {
 
     #[test]
     fn an_obstacle_ahead_left_turns_the_robot_right_and_fades_with_distance() {
-        let g = Gains::from(&NavigationConfig::default());
+        let g = Gains { pass_bias_rad: 0.0, ..Gains::from(&NavigationConfig::default()) };
         let ob = |x, y| [Obstacle { x, y, radius: 0.2 }];
         let near = heading_rate(&g, pose(0.0, 0.0, 0.0), [0.0; 2], None, &obs(&ob(1.0, 0.1)));
         let far = heading_rate(&g, pose(0.0, 0.0, 0.0), [0.0; 2], None, &obs(&ob(4.0, 0.4)));
@@ -421,11 +433,13 @@ mod tests {
 
     #[test]
     fn the_repeller_has_a_positive_slope_at_zero() {
-        let h = |d: f64| repeller(d, 0.0, 0.5, 0.6, 0.8);
+        let h = |d: f64| repeller(d, 0.0, 0.5, 0.6, 0.8, 0.0);
         assert!(h(0.0).abs() < 1e-15);
         assert!(h(0.05) > 0.0 && h(-0.05) < 0.0);
         // Out of its angular width it vanishes.
         assert!(h(2.5).abs() < 1e-3);
+        // With a bias, a thing straight ahead turns the robot left.
+        assert!(repeller(0.0, 0.0, 0.5, 0.6, 0.8, 0.1) > 0.0);
     }
 
     #[test]
