@@ -73,6 +73,30 @@ fn crowd_locks_to_the_leader_within_3_cycles_without_falls_or_collisions() {
 }
 
 #[test]
+fn follow_keeps_the_distance_to_its_leader() {
+    // The shipped follow scene, shortened: 7 s measured after the 25 s transient.
+    let v = sim_scene(&root().join("config/scenes/follow.toml"), &["--duration", "32"]);
+    let s = &v["scene"];
+    assert_eq!(s["name"], "follow");
+    assert_eq!((s["falls"].as_u64(), s["collisions"].as_u64()), (Some(0), Some(0)), "{s}");
+    let e = f(s, "follow_distance_error_rms_m");
+    assert!(e < 0.1, "distance error RMS {e:.3} m after the transient (target < 0.1 m): {s}");
+    assert!(f(s, "min_separation_m") > 0.8, "the follower never came close: {s}");
+    assert!(s["lock_cycles_max"].is_null());
+}
+
+#[test]
+fn meet_reaches_every_goal_around_each_other_and_the_obstacles() {
+    let v = sim_scene(&root().join("config/scenes/meet.toml"), &["--duration", "34"]);
+    let s = &v["scene"];
+    assert_eq!(s["name"], "meet");
+    assert_eq!(s["robots"], 3);
+    assert_eq!((s["falls"].as_u64(), s["collisions"].as_u64()), (Some(0), Some(0)), "{s}");
+    assert_eq!((s["goals_reached"].as_u64(), s["goals_total"].as_u64()), (Some(3), Some(3)), "{s}");
+    assert!(f(s, "min_separation_m") > 0.2, "{s}");
+}
+
+#[test]
 fn crowd_without_coupling_does_not_lock() {
     // The same crowd with the coupling strength 0: the phases stay unrelated.
     let dir = tempfile::tempdir().unwrap();

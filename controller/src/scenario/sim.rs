@@ -201,15 +201,8 @@ impl Runner<'_> {
         let mut lock_setup = None;
         let mut scene_hook = None;
         if let Some(sc) = &scene {
-            let mpath = s.model.as_deref().unwrap_or(&cfg.model);
-            for (r, st) in sc.start_styles(&built.styles(), mpath)?.into_iter().enumerate() {
-                if let Some(k) = st {
-                    built.generator.start_in_style(r, k).map_err(|e| ScenarioError::Generator {
-                        context: format!("{}: robot[{r}].task.style", sc.path.display()),
-                        message: e.to_string(),
-                    })?;
-                }
-            }
+            // The loop starts each robot in its task's style; checked here to name the scene file.
+            sc.start_styles(&built.styles(), s.model.as_deref().unwrap_or(&cfg.model))?;
             let cpg = match &cfg.cpg {
                 Some(p) => crate::config::cpg::CpgConfig::load(p)?,
                 None => crate::config::cpg::CpgConfig::default(),
@@ -280,15 +273,37 @@ impl Runner<'_> {
             stop: self.stop,
             styles: &styles,
         };
-        let summary = if self.watch {
+        // A scene's tasks and obstacles, with the flags' goals and obstacles added.
+        let (tasks, obstacles) = match &scene {
+            Some(sc) => {
+                let with = Scenario { tasks: sc.tasks.clone(), ..s.clone() };
+                (with.robot_tasks(n), sc.obstacles().into_iter().chain(s.obstacles.iter().copied()).collect())
+            }
+            None => (s.robot_tasks(n), s.obstacles.clone()),
+        };
+        let mut watcher = None;
+        if self.watch {
             let base =
                 build::watch_base(&cfg, &built.model, &built.generator, plant.world.joint_names(0).unwrap_or(&[]))?;
-            let (mut w, line) = build::file_watcher(base)?;
+            let (w, line) = build::file_watcher(base)?;
             eprintln!("{line}");
-            control::run_watched(&mut plant, &cfg, &mut built.generator, &opts, tel.as_mut(), &mut w)?
-        } else {
-            control::run(&mut plant, &cfg, &mut built.generator, &opts, tel.as_mut())?
-        };
+            watcher = Some(w);
+        }
+        let law = built.distance;
+        let mut l = control::ControlLoop::new(&mut plant, &cfg, &mut built.generator, &opts)?
+            .with_tasks(&tasks, &obstacles)?
+            .with_distance_law(law);
+        if let Some(c) = self.command {
+            l = l.with_command(c)?;
+        }
+        if let Some(w) = watcher.as_mut() {
+            l = l.with_source(w);
+        }
+        if let Some(t) = tel.as_mut() {
+            l = l.with_telemetry(t)?;
+        }
+        l.run_to_end()?;
+        let summary = l.finish()?;
         // The hooks that can fail are the outputs: the recorder, else the viewer.
         let flag = || self.record.as_ref().map_or("--view".into(), |d| format!("--record {}", d.display()));
         if let control::StopReason::PlantFailed(e) = &summary.stop {
