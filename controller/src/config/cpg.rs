@@ -69,7 +69,7 @@ pub struct OscillatorConfig {
 
 impl Default for OscillatorConfig {
     fn default() -> Self {
-        OscillatorConfig { lambda: 1.0, k: 1.0, alpha: 2.0, max_step_s: 0.004, omega0_rad_s: BTreeMap::new() }
+        OscillatorConfig { lambda: 1.0, k: 1.0, alpha: 40.0, max_step_s: 0.004, omega0_rad_s: BTreeMap::new() }
     }
 }
 
@@ -180,7 +180,7 @@ pub struct CouplingConfig {
 
 impl Default for CouplingConfig {
     fn default() -> Self {
-        CouplingConfig { topology: Topology::Leader, strength: 12.0, unit: 0, start_s: 1.0 }
+        CouplingConfig { topology: Topology::Leader, strength: 16.0, unit: 0, start_s: 1.0 }
     }
 }
 
@@ -202,7 +202,7 @@ pub struct DistanceConfig {
 
 impl Default for DistanceConfig {
     fn default() -> Self {
-        DistanceConfig { gamma_per_m: 2.0, d_ref_m: 1.5, band: 0.1, stride_m: 1.2 }
+        DistanceConfig { gamma_per_m: 6.0, d_ref_m: 1.5, band: 0.2, stride_m: 1.2 }
     }
 }
 

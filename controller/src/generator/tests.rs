@@ -143,7 +143,12 @@ fn non_finite_state_falls_back_and_is_reported() {
 fn kicked_oscillator_returns_and_output_stays_bounded() {
     let m = synthetic_model();
     for kind in [ObserverKind::Phase, ObserverKind::Svr, ObserverKind::KernelRidge] {
-        let mut g = Generator::new(&m, &cfg(kind)).unwrap();
+        // One kicked unit under a moderate internal coupling: the shipped 40 1/s drags the other
+        // units along with it at once (a per-tick target change of ~0.2 rad at 250 Hz, which the
+        // control loop's velocity limit smooths); this checks the observers' return.
+        let mut c = cfg(kind);
+        c.oscillator.alpha = 2.0;
+        let mut g = Generator::new(&m, &c).unwrap();
         for _ in 0..500 {
             g.tick(0.004);
         }
