@@ -224,6 +224,12 @@ fn bad_commands_and_tasks_name_their_flag_or_key() {
     let s = Scenario { duration_s: 1.0, robots: Some(2), tasks: vec![bad_follow], ..Scenario::default() };
     let e = synergait_system_tests::simulate(&s).unwrap_err().to_string();
     assert!(e.contains("robot[0].task.follow"), "{e}");
+    // Following with the shipped phase coupling between the robots: refused, saying why.
+    let follow = RobotTask { follow: Some(0), ..RobotTask::default() };
+    let s =
+        Scenario { duration_s: 1.0, robots: Some(2), tasks: vec![RobotTask::default(), follow], ..Scenario::default() };
+    let e = synergait_system_tests::simulate(&s).unwrap_err().to_string();
+    assert!(e.contains("robot[1].task.follow") && e.contains("coupling.topology"), "{e}");
     let out = Command::new(BIN).args(["sim", "--goal", "3"]).output().unwrap();
     assert!(!out.status.success());
     let err = String::from_utf8_lossy(&out.stderr);
@@ -262,4 +268,55 @@ fn a_follower_keeps_behind_its_leader() {
     assert!(paths[1][n - 1].1 < paths[0][n - 1].1, "the follower is not behind");
     let closest = d.iter().copied().fold(f64::INFINITY, f64::min);
     assert!(closest > 0.3, "the follower came {closest:.2} m close to its leader");
+}
+
+/// Heap allocations of a `ticks`-tick two-robot run, both navigating to goals around an obstacle
+/// and each other, then a keyboard-style command for both (after tick 300), telemetry included.
+fn navigating_allocations(ticks: u64) -> usize {
+    use synergait::control::command::{SharedCommand, VelocityCommand};
+    use synergait::control::telemetry::Telemetry;
+    use synergait::control::{ControlLoop, LoopOptions, SimPlant};
+    use synergait::scenario::build::{generator, load_control};
+
+    let cfg = load_control(None).unwrap();
+    let world = synergait::scenario::sim::world(&cfg, Some(2)).unwrap();
+    let mut built = generator(&cfg, None, 2).unwrap();
+    let styles = built.styles();
+    let mut plant = SimPlant::new(world);
+    let mut tel = Telemetry::new(Box::new(std::io::sink()));
+    let never = || false;
+    let opts = LoopOptions { ticks, paced: false, seed: 3, stand_only: false, stop: &never, styles: &styles };
+    let tasks = [
+        RobotTask { goals: vec![[2.0, 0.0], [2.0, 2.0]], ..RobotTask::default() },
+        RobotTask { goals: vec![[0.0, 1.0]], ..RobotTask::default() },
+    ];
+    let obstacles = [Obstacle { x: 1.0, y: 0.1, radius: 0.2 }];
+    let cmd = SharedCommand::new();
+    let mut l = ControlLoop::new(&mut plant, &cfg, &mut built.generator, &opts)
+        .unwrap()
+        .with_tasks(&tasks, &obstacles)
+        .unwrap()
+        .with_command(&cmd)
+        .unwrap()
+        .with_telemetry(&mut tel)
+        .unwrap();
+    let before = synergait_system_tests::allocations_so_far();
+    for k in 0..ticks {
+        if k == 300 {
+            cmd.set(VelocityCommand { vx: 0.3, wz: 0.2 });
+        }
+        l.step().unwrap();
+    }
+    let n = synergait_system_tests::allocations_so_far() - before;
+    assert_eq!(l.ticks(), ticks);
+    assert!(l.agents().iter().all(|a| a.walking), "{:?}", l.agents());
+    n
+}
+
+#[test]
+fn a_navigating_two_robot_run_allocates_nothing_per_tick() {
+    // Both runs pass the start-up ramp (250 ticks), the walk and the command.
+    let short = navigating_allocations(320);
+    let long = navigating_allocations(900);
+    assert_eq!(short, long, "allocations grow with the number of ticks: {short} for 320, {long} for 900");
 }

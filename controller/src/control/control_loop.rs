@@ -174,6 +174,17 @@ impl<'a> ControlLoop<'a> {
             }
         }
         let law = DistanceFrequency::from_config(&crate::config::cpg::DistanceConfig::default());
+        let coupled = (0..self.generator.network().edge_count())
+            .any(|i| self.generator.network().edge_strength(i).is_some_and(|k| k != 0.0));
+        if let Some(i) = tasks.iter().position(|t| t.follow.is_some()).filter(|_| coupled) {
+            return Err(bad(
+                format!("robot[{i}].task.follow"),
+                "a follower's ω₀ follows the distance to its leader (eq. 17), which the phase coupling between the \
+                 robots (the CPG config's [coupling]) would fight and break its gait: use a CPG config with \
+                 coupling.topology = \"none\" for a scene with followers"
+                    .into(),
+            ));
+        }
         for r in 0..n {
             let none = RobotTask::default();
             let task = tasks.get(r).unwrap_or(&none);
