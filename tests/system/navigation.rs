@@ -5,7 +5,7 @@
 //! torso positions in the telemetry.
 
 use std::path::{Path, PathBuf};
-use std::process::Command;
+use std::process::{Command, Stdio};
 
 use synergait::control::pose::Obstacle;
 use synergait::control::task::RobotTask;
@@ -179,6 +179,11 @@ fn two_robots_head_on_to_swapped_goals_avoid_each_other() {
         paths[0].iter().zip(&paths[1]).map(|(a, b)| (a.1 - b.1).hypot(a.2 - b.2)).fold(f64::INFINITY, f64::min);
     // Two footprints of 0.12 m radius: anything above 0.24 m between the torsos is no contact.
     assert!(closest > 0.4, "the robots came {closest:.3} m close (torso to torso)");
+    println!(
+        "head-on: closest {closest:.2} m torso to torso; arrived at {:.1} s and {:.1} s",
+        r.robots[0].behaviour.arrived_s.unwrap_or(f64::NAN),
+        r.robots[1].behaviour.arrived_s.unwrap_or(f64::NAN)
+    );
 }
 
 #[test]
@@ -188,7 +193,7 @@ fn velocity_commands_change_speed_and_turn_in_the_commanded_direction() {
         synergait_system_tests::simulate(&s).unwrap().robots[0]
     };
     let slow = run(0.06, 0.0);
-    let fast = run(0.22, 0.0);
+    let fast = run(0.21, 0.0);
     assert!(slow.fall_tick.is_none() && fast.fall_tick.is_none());
     let (vs, vf) = (slow.odometry.mean_speed_mps, fast.odometry.mean_speed_mps);
     assert!(vf > vs + 0.05, "fast {vf:.3} m/s vs slow {vs:.3} m/s");
@@ -319,4 +324,14 @@ fn a_navigating_two_robot_run_allocates_nothing_per_tick() {
     let short = navigating_allocations(320);
     let long = navigating_allocations(900);
     assert_eq!(short, long, "allocations grow with the number of ticks: {short} for 320, {long} for 900");
+}
+
+#[test]
+fn teleop_without_a_terminal_is_a_clear_error() {
+    for args in [&["sim", "--teleop", "--duration", "1"][..], &["run", "--teleop", "--port", "/dev/null"][..]] {
+        let out = Command::new(BIN).args(args).stdin(Stdio::null()).output().unwrap();
+        assert!(!out.status.success(), "{args:?}");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(err.contains("--teleop") && err.contains("not a terminal"), "{args:?}: {err}");
+    }
 }

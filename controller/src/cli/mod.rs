@@ -23,6 +23,7 @@ pub mod sim;
 #[cfg(feature = "sim")]
 pub mod sweep;
 pub mod sync;
+pub mod teleop;
 
 /// synergait: humanoid gaits learned from demonstrations, generated online by coupled oscillators.
 #[derive(Debug, Parser)]

@@ -46,7 +46,8 @@ Examples:
   synergait emulate &   # prints PORT /dev/pts/N
   synergait run --port /dev/pts/N --duration 5 --yes --force --log run.csv
   synergait run --port /dev/pts/N --dry-run --duration 5
-  synergait run --port /dev/ttyUSB0 --watch   # live gait edits, see `synergait sim --help`";
+  synergait run --port /dev/ttyUSB0 --watch   # live gait edits, see `synergait sim --help`
+  synergait run --port /dev/ttyUSB0 --teleop  # drive it from the keyboard";
 
 /// Arguments of `synergait run`.
 #[derive(Debug, Clone, clap::Args)]
@@ -104,6 +105,11 @@ pub struct RunArgs {
     /// Reload the live gait parameters when the config files change (as `synergait sim --watch`).
     #[arg(long)]
     pub watch: bool,
+    /// Drive the robot from the keyboard once it walks (needs a terminal): ↑/W ↓/S forward
+    /// speed, ←/A →/D turn, space stop (stand), Q ends the run (the stop sequence); Enter still
+    /// confirms the start. Limits in `[behaviour.command]`.
+    #[arg(long)]
+    pub teleop: bool,
 }
 
 /// Enter presses on the terminal so far (the start confirmation).
@@ -128,8 +134,15 @@ fn count_enter_presses() {
     }
 }
 
+fn press_enter() {
+    ENTER_PRESSES.fetch_add(1, Ordering::SeqCst);
+}
+
 /// Run `synergait run`.
 pub fn run(a: RunArgs) -> anyhow::Result<()> {
+    if a.teleop {
+        super::teleop::check_terminal()?;
+    }
     let s = Scenario {
         control: a.config.clone(),
         model: a.model.clone(),
@@ -155,17 +168,32 @@ pub fn run(a: RunArgs) -> anyhow::Result<()> {
         err_line(&format!("warning: cannot watch stdout ({e}): a closed stdout will not stop the run"));
     }
     let stop = fault::stop_requested;
-    let runner = Runner::new(&s).telemetry(a.log.clone()).watch(a.watch).stop_when(&stop);
+    let cmd = control::command::SharedCommand::new();
+    let runner =
+        Runner::new(&s).telemetry(a.log.clone()).watch(a.watch).stop_when(&stop).command(a.teleop.then_some(&cmd));
     let session = runner.open_bus(&target)?;
     for line in session.messages() {
         err_line(line);
     }
     let waits = terminal && !a.yes && !a.dry_run && !a.stand;
-    if waits {
+    if waits && !a.teleop {
         count_enter_presses();
     }
     let enter: &(dyn Fn() -> u64 + Sync) = &enter_presses;
-    let r = session.run(waits.then_some(enter), err_line)?;
+    let r = if a.teleop {
+        let limits = s.control_config()?;
+        let c = &limits.behaviour.command;
+        let on_enter: &(dyn Fn() + Sync) = &press_enter;
+        let k = super::teleop::Keyboard {
+            max_forward: c.max_forward_mps,
+            max_turn: c.max_turn_rad_s,
+            on_enter: Some(on_enter),
+        };
+        // Lines printed in raw mode need a carriage return.
+        super::teleop::with_keyboard(&cmd, k, || session.run(waits.then_some(enter), |l| err_line(&format!("{l}\r"))))??
+    } else {
+        session.run(waits.then_some(enter), err_line)?
+    };
     let printed = match a.json {
         true => output::out(&format!("{}\n", r.to_json())),
         false => output::out(&r.to_string()),

@@ -9,12 +9,13 @@ use std::path::{Path, PathBuf};
 use anyhow::Context;
 use synergait_sim::perturb::PushDirection;
 
+use crate::control::command::SharedCommand;
 use crate::scenario::{self, Perturbations, PushSpec, Report, Runner, Scenario};
 
 /// Arguments of `synergait sim`; [`Scenario::from`] turns them into the scenario they run.
 #[derive(Debug, Clone, clap::Args)]
 #[command(
-    after_help = "Examples:\n  synergait sim\n  synergait sim --duration 30 --robots 4 --log out.csv\n  synergait sim --realtime --stand\n  synergait sim --realtime --watch --duration 600   # edit the configs while it runs\n  synergait sim --realtime --view   # build with `--features viewer`\n  synergait sim --duration 10 --robots 4 --record out/frames   # PNG frames (+ sim.mp4 with ffmpeg)\n  synergait sim --duration 40 --goal 3,2   # walk to (3, 2) m and stand there\n  synergait sim --duration 40 --goal 3,0 --obstacle 1.5,0,0.2   # around an obstacle\n  synergait sim --duration 20 --cmd-at 4=0.1,0.3 --cmd-at 12=0,0   # velocity commands, then stand\n\nWatch (--watch): the control config and its CPG config are polled every 0.25 s; live keys are\njoints[i].scale/offset, startup.gait_fade_s, oscillator.alpha, oscillator.omega0_rad_s.<style> and\ncoupling.strength (blended in over startup.gait_fade_s, >= 0.5 s), and safety.max_velocity_rad_s,\nsafety.max_tilt_rad and the values of limits.<joint> (at the next tick; a tightened joint limit\nmoves in at the speed limit). An edit to another key or an invalid value is\nrejected with the file and key on stderr; the run goes on with the last good config.\n\nView (--view): MuJoCo's native viewer, synced every control tick and paced to real time; needs a\nbuild with `cargo build --release -p synergait --features viewer` and a display (DISPLAY or\nWAYLAND_DISPLAY) with OpenGL. Closing the window ends the run.\n\nRecord (--record DIR): DIR/frame_00000.png, ... rendered offscreen through EGL (libEGL.so.1 and a\nGPU driver or Mesa's software device: apt-get install libegl1 libegl-mesa0 libgl1-mesa-dri);\nMUJOCO_GL=osmesa/glfw is refused (unset it or set MUJOCO_GL=egl). With ffmpeg: DIR/sim.mp4."
+    after_help = "Examples:\n  synergait sim\n  synergait sim --duration 30 --robots 4 --log out.csv\n  synergait sim --realtime --stand\n  synergait sim --realtime --watch --duration 600   # edit the configs while it runs\n  synergait sim --realtime --view   # build with `--features viewer`\n  synergait sim --duration 10 --robots 4 --record out/frames   # PNG frames (+ sim.mp4 with ffmpeg)\n  synergait sim --duration 40 --goal 3,2   # walk to (3, 2) m and stand there\n  synergait sim --duration 40 --goal 3,0 --obstacle 1.5,0,0.2   # around an obstacle\n  synergait sim --duration 20 --cmd-at 4=0.1,0.3 --cmd-at 12=0,0   # velocity commands, then stand\n  synergait sim --realtime --teleop --duration 600   # drive it from the keyboard\n\nWatch (--watch): the control config and its CPG config are polled every 0.25 s; live keys are\njoints[i].scale/offset, startup.gait_fade_s, oscillator.alpha, oscillator.omega0_rad_s.<style> and\ncoupling.strength (blended in over startup.gait_fade_s, >= 0.5 s), and safety.max_velocity_rad_s,\nsafety.max_tilt_rad and the values of limits.<joint> (at the next tick; a tightened joint limit\nmoves in at the speed limit). An edit to another key or an invalid value is\nrejected with the file and key on stderr; the run goes on with the last good config.\n\nView (--view): MuJoCo's native viewer, synced every control tick and paced to real time; needs a\nbuild with `cargo build --release -p synergait --features viewer` and a display (DISPLAY or\nWAYLAND_DISPLAY) with OpenGL. Closing the window ends the run.\n\nRecord (--record DIR): DIR/frame_00000.png, ... rendered offscreen through EGL (libEGL.so.1 and a\nGPU driver or Mesa's software device: apt-get install libegl1 libegl-mesa0 libgl1-mesa-dri);\nMUJOCO_GL=osmesa/glfw is refused (unset it or set MUJOCO_GL=egl). With ffmpeg: DIR/sim.mp4."
 )]
 pub struct SimArgs {
     /// Control config [default: config/control/default.toml].
@@ -99,6 +100,10 @@ pub struct SimArgs {
     /// repeatable; limits in `[behaviour.command]`), e.g. `--cmd-at 5=0.1,0.5`; `0,0` stands.
     #[arg(long = "cmd-at", value_name = "SECONDS=VX,WZ", value_parser = parse_cmd_at, allow_hyphen_values = true)]
     pub cmd_at: Vec<(f64, [f64; 2])>,
+    /// Drive every robot from the keyboard (needs a terminal; paced to real time): ↑/W ↓/S
+    /// forward speed, ←/A →/D turn, space stop, Q end.
+    #[arg(long)]
+    pub teleop: bool,
 }
 
 fn parse_at(s: &str) -> Result<(f64, &str), String> {
@@ -212,14 +217,27 @@ fn simulate(a: &SimArgs, log: Option<PathBuf>) -> anyhow::Result<Report> {
     let s = Scenario::from(a);
     firmware_bridge::fault::install_stop_handler();
     let stop = firmware_bridge::fault::stop_requested;
-    let r = Runner::new(&s)
-        .telemetry(log)
-        .watch(a.watch)
-        .realtime(a.realtime)
-        .view(a.view)
-        .record(a.record.clone())
-        .stop_when(&stop)
-        .sim()?;
+    let cmd = SharedCommand::new();
+    let run = || {
+        Runner::new(&s)
+            .telemetry(log)
+            .watch(a.watch)
+            .realtime(a.realtime || a.teleop)
+            .view(a.view)
+            .record(a.record.clone())
+            .stop_when(&stop)
+            .command(a.teleop.then_some(&cmd))
+            .sim()
+    };
+    let r = if a.teleop {
+        super::teleop::check_terminal()?;
+        let cfg = s.control_config()?;
+        let c = &cfg.behaviour.command;
+        let k = super::teleop::Keyboard { max_forward: c.max_forward_mps, max_turn: c.max_turn_rad_s, on_enter: None };
+        super::teleop::with_keyboard(&cmd, k, run)??
+    } else {
+        run()?
+    };
     for line in &r.notes {
         eprintln!("{line}");
     }

@@ -190,6 +190,12 @@ pub struct BehaviourReport {
     pub arrived_s: Option<f64>,
     /// Velocity commands clamped into `[behaviour.command]`'s limits.
     pub commands_clamped: u64,
+    /// Smallest distance from the robot's estimated position to an obstacle's edge over the run,
+    /// m (NaN without obstacles).
+    pub min_obstacle_clearance_m: f64,
+    /// Smallest distance to another walking robot over the run, centre to centre, m (NaN with
+    /// no other robot).
+    pub min_robot_distance_m: f64,
 }
 
 /// One robot's behaviour state (preallocated).
@@ -217,6 +223,8 @@ pub struct Behaviour {
     fade_s: f64,
     clamped: u64,
     command_seq: u64,
+    min_obstacle: f64,
+    min_robot: f64,
 }
 
 impl Behaviour {
@@ -291,6 +299,8 @@ impl Behaviour {
             fade_s: fade_s.max(0.0),
             clamped: 0,
             command_seq: 0,
+            min_obstacle: f64::NAN,
+            min_robot: f64::NAN,
         };
         for (i, e) in schedule.iter().enumerate() {
             if e.goal.is_some() {
@@ -451,6 +461,8 @@ impl Behaviour {
             goals_reached: self.nav.reached(),
             arrived_s: self.nav.arrived_at(),
             commands_clamped: self.clamped,
+            min_obstacle_clearance_m: self.min_obstacle,
+            min_robot_distance_m: self.min_robot,
         }
     }
 
@@ -461,6 +473,7 @@ impl Behaviour {
         self.apply_events(r, t, generator);
         if let Some(p) = sense.pose {
             self.velocity.update(t, p.xy());
+            self.note_clearances(r, p);
         }
         let drive = self.drive;
         let u = match drive {
@@ -492,6 +505,19 @@ impl Behaviour {
         let turn = if u > 0.0 { left } else { right };
         self.weights[turn] += u.abs();
         let _ = generator.morph_mut(r).set_target_barycentric(&self.weights);
+    }
+
+    /// Keeps the smallest distances to the obstacles' edges and to the other walking robots.
+    fn note_clearances(&mut self, r: usize, p: super::pose::Pose2) {
+        let min = |m: f64, d: f64| if m.is_nan() { d } else { m.min(d) };
+        for o in &self.obstacles {
+            self.min_obstacle = min(self.min_obstacle, p.distance_to([o.x, o.y]) - o.radius);
+        }
+        for (j, a) in self.others.iter().enumerate() {
+            if j != r && a.walking {
+                self.min_robot = min(self.min_robot, p.distance_to(a.pose.xy()));
+            }
+        }
     }
 
     fn apply_events(&mut self, r: usize, t: f64, generator: &mut Generator) {

@@ -51,16 +51,16 @@ pub struct CommandConfig {
 impl Default for CommandConfig {
     fn default() -> Self {
         CommandConfig {
-            max_forward_mps: 0.25,
+            max_forward_mps: 0.21,
             max_turn_rad_s: 1.0,
             stop_below_mps: 0.01,
             stop_below_rad_s: 0.05,
             slow_style: "slow".into(),
-            slow_mps: 0.06,
+            slow_mps: 0.05,
             straight_style: "straight".into(),
             straight_mps: 0.175,
             fast_style: "fast".into(),
-            fast_mps: 0.22,
+            fast_mps: 0.21,
         }
     }
 }

@@ -517,6 +517,9 @@ impl BusSession<'_> {
         };
         let g = &mut self.built.generator;
         let mut l = ControlLoop::new(&mut self.plant, &self.cfg, g, &opts)?.with_sequence(seq);
+        if let Some(c) = r.command {
+            l = l.with_command(c)?;
+        }
         if let Some(t) = self.telemetry.as_mut() {
             l = l.with_telemetry(t)?;
         }

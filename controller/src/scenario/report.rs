@@ -42,6 +42,8 @@ impl Report {
             m.insert("goals_reached".into(), r.behaviour.goals_reached.into());
             m.insert("arrived_s".into(), r.behaviour.arrived_s.into());
             m.insert("commands_clamped".into(), r.behaviour.commands_clamped.into());
+            m.insert("min_obstacle_clearance_m".into(), r.behaviour.min_obstacle_clearance_m.into());
+            m.insert("min_robot_distance_m".into(), r.behaviour.min_robot_distance_m.into());
         }
         v
     }
