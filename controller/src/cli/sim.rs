@@ -9,9 +9,9 @@ use std::path::{Path, PathBuf};
 use anyhow::Context;
 use synergait_sim::perturb::PushDirection;
 
+use crate::control::command::SharedCommand;
 use crate::scenario::scene::Scene;
 use crate::scenario::sim::SceneRun;
-use crate::control::command::SharedCommand;
 use crate::scenario::{self, Perturbations, PushSpec, Report, Runner, Scenario};
 
 /// Arguments of `synergait sim`; [`Scenario::from`] turns them into the scenario they run.

@@ -517,7 +517,7 @@ impl LockState {
                     _ => PI,
                 };
                 self.final_error_rad = self.final_error_rad.max(e.abs());
-                if !(e.abs() < self.setup.lock_rad) {
+                if e.is_nan() || e.abs() >= self.setup.lock_rad {
                     self.last_bad_s[k] = t;
                 }
             }
