@@ -40,6 +40,14 @@ pub fn open_telemetry(
     cfg: &ControlConfig,
     model: Option<&Path>,
 ) -> Result<control::telemetry::Telemetry, ScenarioError> {
+    check_telemetry_path(path, cfg, model)?;
+    control::telemetry::Telemetry::create(path)
+        .map_err(|source| ScenarioError::Telemetry { path: path.to_path_buf(), source })
+}
+
+/// Refuses a telemetry path (`--log`) that is one of the files the run reads (see
+/// [`open_telemetry`]).
+pub fn check_telemetry_path(path: &Path, cfg: &ControlConfig, model: Option<&Path>) -> Result<(), ScenarioError> {
     let mut inputs: Vec<(String, &Path)> = vec![
         ("the control config".into(), cfg.path.as_path()),
         ("the synergy model".into(), model.unwrap_or(&cfg.model)),
@@ -49,9 +57,7 @@ pub fn open_telemetry(
     if let Some(c) = &cfg.cpg {
         inputs.push(("the CPG config".into(), c.as_path()));
     }
-    crate::files::check_not_input("--log", path, inputs).map_err(|e| ScenarioError::Invalid(e.to_string()))?;
-    control::telemetry::Telemetry::create(path)
-        .map_err(|source| ScenarioError::Telemetry { path: path.to_path_buf(), source })
+    crate::files::check_not_input("--log", path, inputs).map_err(|e| ScenarioError::Invalid(e.to_string()))
 }
 
 /// The CPG config of `cfg` (its `cpg` key, or the built-in defaults) and the name to report it by.
@@ -71,6 +77,8 @@ pub struct Built {
     pub generator: Generator,
     /// Stability warnings about the CPG config, each prefixed with its file.
     pub warnings: Vec<String>,
+    /// The CPG config's distance → frequency law (eq. 17), for followers.
+    pub distance: crate::cpg::coupling::DistanceFrequency,
 }
 
 impl Built {
@@ -118,7 +126,8 @@ pub fn generator(cfg: &ControlConfig, model: Option<&Path>, robots: usize) -> Re
         g.start_in_style(r, style)
             .map_err(|e| ScenarioError::Generator { context: context(), message: e.to_string() })?;
     }
-    Ok(Built { model, generator: g, warnings })
+    let distance = crate::cpg::coupling::DistanceFrequency::from_config(&cpg.distance);
+    Ok(Built { model, generator: g, warnings, distance })
 }
 
 /// What `--watch` checks reloads against: the configs as loaded and the loop's joints.

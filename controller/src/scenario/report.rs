@@ -39,6 +39,11 @@ impl Report {
             m.insert("clamped".into(), r.clamped.into());
             m.insert("rate_limited".into(), r.rate_limited.into());
             m.insert("phase_resets".into(), r.phase_resets.into());
+            m.insert("goals_reached".into(), r.behaviour.goals_reached.into());
+            m.insert("arrived_s".into(), r.behaviour.arrived_s.into());
+            m.insert("commands_clamped".into(), r.behaviour.commands_clamped.into());
+            m.insert("min_obstacle_clearance_m".into(), r.behaviour.min_obstacle_clearance_m.into());
+            m.insert("min_robot_distance_m".into(), r.behaviour.min_robot_distance_m.into());
         }
         v
     }
@@ -142,6 +147,16 @@ impl Report {
         top
     }
 
+    /// [`Report::to_json`] with the `scene` object of a scene run (`synergait sim --scene`;
+    /// see `scenario::scene::SceneResult`) added, when there is one.
+    pub fn to_json_with_scene(&self, scene: Option<serde_json::Value>) -> serde_json::Value {
+        let mut v = self.to_json();
+        if let (Some(m), Some(s)) = (v.as_object_mut(), scene) {
+            m.insert("scene".into(), s);
+        }
+        v
+    }
+
     /// The human-readable walk lines: per robot distance, mean speed, drift, heading change,
     /// falls.
     pub fn walk_lines(&self) -> Vec<String> {
@@ -151,9 +166,13 @@ impl Report {
             .enumerate()
             .map(|(i, r)| {
                 let o = &r.odometry;
-                let fall = r
+                let mut fall = r
                     .fall_tick
                     .map_or_else(|| "no fall".to_string(), |k| format!("FELL at {:.2} s", k as f64 * s.dt_s));
+                if let Some(at) = r.behaviour.arrived_s {
+                    let [x, y] = o.end_xy_m;
+                    fall = format!("{fall}, arrived at {at:.1} s, ends at ({x:.2}, {y:.2}) m");
+                }
                 format!(
                     "walk robot {i}: {:.2} m forward in {:.1} s, mean speed {:.3} m/s (from {:.1} s), lateral drift {:+.3} m ({:.1} %), heading change {:+.1} deg, {fall}",
                     o.distance_m,
