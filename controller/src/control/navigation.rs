@@ -454,7 +454,7 @@ mod tests {
 
     #[test]
     fn self_and_the_followed_robot_are_not_avoided() {
-        let g = Gains::from(&NavigationConfig::default());
+        let g = Gains { pass_bias_rad: 0.0, ..Gains::from(&NavigationConfig::default()) };
         let a = |x, y| Agent { pose: pose(x, y, 0.0), velocity: [0.0; 2], walking: true };
         let others = [a(0.0, 0.0), a(0.8, 0.1)];
         let with = heading_rate(
