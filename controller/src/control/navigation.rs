@@ -129,40 +129,6 @@ impl NavigationConfig {
     }
 }
 
-/// The parameters of the heading dynamics alone (see the module docs), as [`heading_rate`]
-/// takes them.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Gains {
-    /// k_g, 1/s.
-    pub k_goal: f64,
-    /// k_a, 1/s.
-    pub k_avoid: f64,
-    /// k_p, 1/s.
-    pub k_pcoll: f64,
-    /// σ_φ, rad.
-    pub sigma_phi_rad: f64,
-    /// σ_d, m.
-    pub sigma_d_m: f64,
-    /// Own footprint radius, m.
-    pub body_radius_m: f64,
-    /// Shift of Δφ, rad (see [`NavigationConfig::pass_bias_rad`]).
-    pub pass_bias_rad: f64,
-}
-
-impl From<&NavigationConfig> for Gains {
-    fn from(c: &NavigationConfig) -> Self {
-        Gains {
-            k_goal: c.k_goal,
-            k_avoid: c.k_avoid,
-            k_pcoll: c.k_pcoll,
-            sigma_phi_rad: c.sigma_phi_rad,
-            sigma_d_m: c.sigma_d_m,
-            body_radius_m: c.body_radius_m,
-            pass_bias_rad: c.pass_bias_rad,
-        }
-    }
-}
-
 /// The goal term (eq. 14, toward the goal), dimensionless: sin of the heading error, held at
 /// ±1 beyond 90°. `heading` rad, positions m.
 pub fn h_goal(pose: Pose2, goal: [f64; 2]) -> f64 {
@@ -191,7 +157,7 @@ pub fn collision_point(p: [f64; 2], v: [f64; 2], pj: [f64; 2], vj: [f64; 2]) -> 
     let r = [p[0] - pj[0], p[1] - pj[1]];
     let dv = [v[0] - vj[0], v[1] - vj[1]];
     let vv = dv[0] * dv[0] + dv[1] * dv[1];
-    if !(vv > 1e-12) {
+    if vv.is_nan() || vv <= 1e-12 {
         return pj;
     }
     let t = (-(r[0] * dv[0] + r[1] * dv[1]) / vv).max(0.0);
@@ -219,7 +185,13 @@ impl Surroundings<'_> {
 
 /// dφ/dt of eq. 13, rad/s, for a robot at `pose` moving at `velocity` (m/s, world frame) toward
 /// `goal` (none: no goal term), among `around`.
-pub fn heading_rate(g: &Gains, pose: Pose2, velocity: [f64; 2], goal: Option<[f64; 2]>, around: &Surroundings) -> f64 {
+pub fn heading_rate(
+    g: &NavigationConfig,
+    pose: Pose2,
+    velocity: [f64; 2],
+    goal: Option<[f64; 2]>,
+    around: &Surroundings,
+) -> f64 {
     let p = pose.xy();
     let mut rate = goal.map_or(0.0, |q| g.k_goal * h_goal(pose, q));
     for (j, a) in around.others.iter().enumerate() {
@@ -261,7 +233,6 @@ pub struct Steer {
 #[derive(Debug, Clone)]
 pub struct Navigator {
     cfg: NavigationConfig,
-    gains: Gains,
     waypoints: Vec<[f64; 2]>,
     next: usize,
     rate_f: f64,
@@ -275,7 +246,6 @@ impl Navigator {
     pub fn new(cfg: &NavigationConfig, capacity: usize) -> Self {
         Navigator {
             cfg: cfg.clone(),
-            gains: Gains::from(cfg),
             waypoints: Vec::with_capacity(capacity.max(4)),
             next: 0,
             rate_f: 0.0,
@@ -351,7 +321,7 @@ impl Navigator {
             self.rate_f = 0.0;
             return Steer { turn: 0.0, walk: false };
         }
-        let rate = heading_rate(&self.gains, pose, velocity, goal, around);
+        let rate = heading_rate(&self.cfg, pose, velocity, goal, around);
         let tau = (self.cfg.filter_cycles * period_s).max(dt);
         if self.started {
             self.rate_f += (rate - self.rate_f) * (1.0 - (-dt / tau).exp());
@@ -417,7 +387,7 @@ mod tests {
 
     #[test]
     fn an_obstacle_ahead_left_turns_the_robot_right_and_fades_with_distance() {
-        let g = Gains { pass_bias_rad: 0.0, ..Gains::from(&NavigationConfig::default()) };
+        let g = NavigationConfig { pass_bias_rad: 0.0, ..NavigationConfig::default() };
         let ob = |x, y| [Obstacle { x, y, radius: 0.2 }];
         let near = heading_rate(&g, pose(0.0, 0.0, 0.0), [0.0; 2], None, &obs(&ob(1.0, 0.1)));
         let far = heading_rate(&g, pose(0.0, 0.0, 0.0), [0.0; 2], None, &obs(&ob(4.0, 0.4)));
@@ -454,7 +424,7 @@ mod tests {
 
     #[test]
     fn self_and_the_followed_robot_are_not_avoided() {
-        let g = Gains { pass_bias_rad: 0.0, ..Gains::from(&NavigationConfig::default()) };
+        let g = NavigationConfig { pass_bias_rad: 0.0, ..NavigationConfig::default() };
         let a = |x, y| Agent { pose: pose(x, y, 0.0), velocity: [0.0; 2], walking: true };
         let others = [a(0.0, 0.0), a(0.8, 0.1)];
         let with = heading_rate(

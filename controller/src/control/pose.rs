@@ -76,7 +76,7 @@ impl VelocityEstimate {
     pub fn update(&mut self, t: f64, p: [f64; 2]) -> [f64; 2] {
         if let Some((t0, p0)) = self.last {
             let dt = t - t0;
-            if !(dt > 0.0) {
+            if dt.is_nan() || dt <= 0.0 {
                 return self.v;
             }
             let a = 1.0 - (-dt / self.tau_s).exp();
