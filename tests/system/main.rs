@@ -15,6 +15,7 @@ mod control_sim;
 mod control_watch;
 mod cpg_cli;
 mod cpg_observe;
+mod odometry;
 mod pattern;
 mod retarget;
 mod sim_coupling;

@@ -208,6 +208,8 @@ struct File {
     behaviour: super::behaviour::BehaviourConfig,
     #[serde(default)]
     schedule: Vec<super::behaviour::ScheduleEvent>,
+    #[serde(default)]
+    odometry: super::dead_reckoning::OdometryConfig,
 }
 
 /// A validated control config.
@@ -246,6 +248,8 @@ pub struct ControlConfig {
     pub behaviour: super::behaviour::BehaviourConfig,
     /// Timed style changes and heading goals (`[[schedule]]`), in time order.
     pub schedule: Vec<super::behaviour::ScheduleEvent>,
+    /// Where the loop's pose comes from and how it is estimated (`[odometry]`).
+    pub odometry: super::dead_reckoning::OdometryConfig,
 }
 
 fn resolve(file: &Path, rel: &str) -> PathBuf {
@@ -287,6 +291,7 @@ impl ControlConfig {
             feedback: f.feedback,
             behaviour: f.behaviour,
             schedule: f.schedule,
+            odometry: f.odometry,
         };
         cfg.validate()?;
         Ok(cfg)
@@ -348,6 +353,7 @@ impl ControlConfig {
         self.validate_sit()?;
         self.feedback.validate().map_err(|(k, r)| self.key(k, r))?;
         self.behaviour.validate(&self.schedule).map_err(|(k, r)| self.key(k, r))?;
+        self.odometry.validate().map_err(|(k, r)| self.key(k, r))?;
         for (i, m) in self.joints.iter().enumerate() {
             if !(m.scale.is_finite() && m.offset.is_finite()) {
                 return Err(self.key(format!("joints[{i}]"), "scale and offset must be finite"));

@@ -5,7 +5,9 @@
 //!    bus) and, with the `sim` feature, `sim_plant::SimPlant` (a MuJoCo world and its per-tick
 //!    hooks).
 //! 2. [`sense`]: one robot's readings per tick (joints, IMU, contacts, base pose).
-//! 3. [`odometry`]: distance, speed, drift, heading change, turning radius from the base pose.
+//! 3. [`dead_reckoning`]: the robot's pose from its joints, IMU and contacts (leg odometry), or
+//!    the ground truth, into [`sense::Sense::pose`]; [`odometry`]: distance, speed, drift,
+//!    heading change, turning radius from the base pose, and the estimate's error.
 //! 4. [`behaviour`]: timed style changes and the heading dynamics (steering by morphing).
 //! 5. [`feedback`]: sensory feedback on the gait (phase resetting from foot contacts, IMU posture
 //!    feedback onto hips and ankles, the fall detector switch).
@@ -29,6 +31,7 @@ pub mod behaviour;
 pub mod clock;
 pub mod config;
 pub mod control_loop;
+pub mod dead_reckoning;
 pub mod feedback;
 pub mod joint_plan;
 pub mod motion;

@@ -310,3 +310,206 @@ impl Odometry {
         }
     }
 }
+
+/// The pose estimate against ground truth, and what the estimate says of the walk on its own
+/// (hardware: no ground truth, the error fields are NaN / `null`). World frame; metres,
+/// degrees. Serialises to JSON with NaN as `null`.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct EstimateSummary {
+    /// What filled the loop's pose: `estimate` or `ground_truth` (`odometry.source`).
+    pub source: &'static str,
+    /// How the stance foot was found: `contacts` or `kinematics` (none: `none`).
+    pub stance: &'static str,
+    /// Ticks estimated.
+    pub samples: u64,
+    /// Changes of stance foot.
+    pub stance_changes: u64,
+    /// Estimated end position (x, y), m.
+    pub end_xy_m: [f64; 2],
+    /// Estimated forward progress along the start heading, m.
+    pub distance_m: f64,
+    /// Estimated heading change (unwrapped), degrees.
+    pub heading_change_deg: f64,
+    /// |estimated − true| position at the end, m (NaN without ground truth).
+    pub end_error_m: f64,
+    /// The end error over the true path length ([`OdometrySummary::path_length_m`]), %.
+    pub end_error_pct_of_distance: f64,
+    /// Largest |estimated − true| position over the run, m.
+    pub max_error_m: f64,
+    /// Estimated − true heading at the end, degrees, wrapped to (−180, 180].
+    pub heading_error_deg: f64,
+    /// Largest |heading error| over the run, degrees.
+    pub max_heading_error_deg: f64,
+    /// Mean |estimated − true velocity| over the run, both the mean over the same window
+    /// (`odometry.velocity_window_s`), m/s.
+    pub velocity_error_mps: f64,
+}
+
+impl Default for EstimateSummary {
+    fn default() -> Self {
+        EstimateCheck::default().summary(&OdometrySummary::default())
+    }
+}
+
+/// Accumulates an estimated pose per tick and, where there is one, its error against the
+/// ground-truth base pose (allocation-free; `Copy`).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct EstimateCheck {
+    source: &'static str,
+    stance: &'static str,
+    samples: u64,
+    stance_changes: u64,
+    p0: [f64; 2],
+    yaw0: f64,
+    last: [f64; 2],
+    yaw_last: f64,
+    yaw_unwrapped: f64,
+    truth: u64,
+    end_error: f64,
+    max_error: f64,
+    heading_error: f64,
+    max_heading_error: f64,
+    velocity_n: u64,
+    velocity_error_sum: f64,
+}
+
+impl EstimateCheck {
+    /// An empty check for an estimate that fills the pose from `source` (`estimate` or
+    /// `ground_truth`).
+    pub fn new(source: &'static str) -> Self {
+        Self { source, stance: "none", ..Default::default() }
+    }
+
+    /// Feed one tick's estimate `est` (world frame), the stance source's name and the stance
+    /// changes so far, and the ground truth if the plant has it. Non-finite estimates are
+    /// ignored.
+    pub fn update(
+        &mut self,
+        est: &super::pose::Pose2,
+        stance: &'static str,
+        stance_changes: u64,
+        truth: Option<&BaseState>,
+    ) {
+        if !(est.x.is_finite() && est.y.is_finite() && est.yaw.is_finite()) {
+            return;
+        }
+        if self.samples == 0 {
+            self.p0 = est.xy();
+            self.yaw0 = est.yaw;
+            self.yaw_last = est.yaw;
+        }
+        self.yaw_unwrapped += wrap(est.yaw - self.yaw_last);
+        self.yaw_last = est.yaw;
+        self.last = est.xy();
+        self.stance = stance;
+        self.stance_changes = stance_changes;
+        self.samples += 1;
+        if let Some(b) = truth {
+            let (e, h) = (est.distance_to([b.position[0], b.position[1]]), wrap(est.yaw - yaw_of(&b.quat)));
+            if e.is_finite() && h.is_finite() {
+                self.truth += 1;
+                self.end_error = e;
+                self.max_error = self.max_error.max(e);
+                self.heading_error = h;
+                self.max_heading_error = self.max_heading_error.max(h.abs());
+            }
+        }
+    }
+
+    /// Feed one tick's estimated and true velocity (m/s, world frame, over the same window).
+    pub fn update_velocity(&mut self, est: Option<[f64; 2]>, truth: Option<[f64; 2]>) {
+        if let (Some(e), Some(t)) = (est, truth) {
+            let d = (e[0] - t[0]).hypot(e[1] - t[1]);
+            if d.is_finite() {
+                self.velocity_n += 1;
+                self.velocity_error_sum += d;
+            }
+        }
+    }
+
+    /// The results so far; `truth` (the ground-truth summary of the same run) gives the path
+    /// length the end error is taken relative to.
+    pub fn summary(&self, truth: &OdometrySummary) -> EstimateSummary {
+        let nan = f64::NAN;
+        let have = self.samples > 0;
+        let known = self.truth > 0;
+        let (s, c) = self.yaw0.sin_cos();
+        let d = [self.last[0] - self.p0[0], self.last[1] - self.p0[1]];
+        let pick = |v: f64| if known { v } else { nan };
+        EstimateSummary {
+            source: if self.source.is_empty() { "none" } else { self.source },
+            stance: if self.stance.is_empty() { "none" } else { self.stance },
+            samples: self.samples,
+            stance_changes: self.stance_changes,
+            end_xy_m: if have { self.last } else { [nan; 2] },
+            distance_m: if have { d[0] * c + d[1] * s } else { nan },
+            heading_change_deg: if have { self.yaw_unwrapped.to_degrees() } else { nan },
+            end_error_m: pick(self.end_error),
+            end_error_pct_of_distance: if known && truth.path_length_m > 0.0 {
+                100.0 * self.end_error / truth.path_length_m
+            } else {
+                nan
+            },
+            max_error_m: pick(self.max_error),
+            heading_error_deg: pick(self.heading_error.to_degrees()),
+            max_heading_error_deg: pick(self.max_heading_error.to_degrees()),
+            velocity_error_mps: if self.velocity_n > 0 {
+                self.velocity_error_sum / self.velocity_n as f64
+            } else {
+                nan
+            },
+        }
+    }
+}
+
+#[cfg(test)]
+mod estimate_tests {
+    use super::*;
+    use crate::control::pose::Pose2;
+
+    fn base(x: f64, y: f64, yaw: f64) -> BaseState {
+        let (s, c) = (0.5 * yaw).sin_cos();
+        BaseState { position: [x, y, 0.25], quat: [c, 0.0, 0.0, s], ..Default::default() }
+    }
+
+    #[test]
+    fn the_check_measures_the_estimate_against_the_ground_truth() {
+        let mut truth = Odometry::new(0.0);
+        let mut chk = EstimateCheck::new("estimate");
+        for k in 0..=100 {
+            let t = k as f64 * 0.01;
+            let b = base(t, 0.0, 0.0);
+            truth.update(t, &b);
+            // The estimate runs 2 % long and its heading 0.5° to the left (so its forward
+            // progress along its own start heading is 1.02 m · cos 0.5°).
+            let est = Pose2 { x: 1.02 * t, y: 0.0, yaw: 0.5f64.to_radians() };
+            chk.update(&est, "contacts", k / 10, Some(&b));
+            chk.update_velocity(Some([1.02, 0.0]), Some([1.0, 0.0]));
+        }
+        let s = chk.summary(&truth.summary());
+        assert_eq!((s.source, s.stance, s.samples, s.stance_changes), ("estimate", "contacts", 101, 10));
+        assert!((s.end_error_m - 0.02).abs() < 1e-12 && (s.max_error_m - 0.02).abs() < 1e-12, "{s:?}");
+        assert!((s.end_error_pct_of_distance - 2.0).abs() < 1e-9, "{s:?}");
+        assert!(
+            (s.heading_error_deg - 0.5).abs() < 1e-9 && (s.distance_m - 1.02 * 0.5f64.to_radians().cos()).abs() < 1e-12,
+            "{s:?}"
+        );
+        assert!((s.velocity_error_mps - 0.02).abs() < 1e-12, "{s:?}");
+    }
+
+    #[test]
+    fn without_ground_truth_the_errors_are_nan_and_null_in_json() {
+        let mut chk = EstimateCheck::new("estimate");
+        for k in 0..50 {
+            let a = 0.1 * k as f64;
+            chk.update(&Pose2 { x: a.cos(), y: a.sin(), yaw: super::wrap(a + 1.5) }, "kinematics", 0, None);
+        }
+        let s = chk.summary(&OdometrySummary::default());
+        assert!(s.end_error_m.is_nan() && s.max_error_m.is_nan() && s.heading_error_deg.is_nan());
+        assert!(s.velocity_error_mps.is_nan());
+        assert!((s.heading_change_deg - 4.9f64.to_degrees()).abs() < 1e-9, "{s:?}");
+        let j = serde_json::to_value(s).unwrap();
+        assert!(j["end_error_m"].is_null() && j["distance_m"].is_number(), "{j}");
+        assert_eq!(EstimateSummary::default().source, "none");
+    }
+}

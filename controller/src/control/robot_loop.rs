@@ -9,6 +9,7 @@ use firmware_bridge::{BusError, JointCommand};
 
 use super::behaviour::Behaviour;
 use super::config::{ControlConfig, ControlConfigError, SafePolicy};
+use super::dead_reckoning::PoseTracker;
 use super::feedback::Feedback;
 use super::joint_plan::JointPlan;
 use super::motion::PoseMove;
@@ -61,6 +62,7 @@ pub struct RobotLoop {
     feedback: Feedback,
     behaviour: Behaviour,
     odometry: Odometry,
+    pose: PoseTracker,
     summary: RobotSummary,
     failure: Option<SafeStateFailure>,
     motion: PoseMove,
@@ -95,6 +97,7 @@ impl RobotLoop {
             behaviour,
             // Mean speed from the end of the start-up ramp + gait fade on.
             odometry: Odometry::new(cfg.startup.ramp_s + cfg.startup.gait_fade_s),
+            pose: PoseTracker::new(&cfg.odometry, names, cfg.control_dt()).map_err(setup)?,
             summary: RobotSummary::new(),
             failure: None,
             motion: PoseMove::new(names.len()),
@@ -127,11 +130,7 @@ impl RobotLoop {
         if let Some(b) = &self.sense.base {
             self.odometry.update(c.t, b);
         }
-        self.sense.pose = self.sense.base.map(|b| super::pose::Pose2 {
-            x: b.position[0],
-            y: b.position[1],
-            yaw: firmware_bridge::sensors::yaw_of(&b.quat),
-        });
+        self.pose.update(&mut self.sense);
         if self.filter.mode() == Mode::Idle {
             for (q, s) in self.cmd.iter_mut().zip(&self.sense.joints) {
                 *q = s.position;
@@ -280,6 +279,7 @@ impl RobotLoop {
         s.final_tilt_rad = self.sense.tilt().unwrap_or(f64::NAN);
         s.final_height_m = self.sense.base.map_or(f64::NAN, |b| b.height());
         s.odometry = self.odometry.summary();
+        s.estimate = self.pose.summary(&s.odometry);
         s.phase_resets = self.feedback.resets();
         (s, self.failure.clone())
     }

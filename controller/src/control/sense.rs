@@ -22,15 +22,28 @@ pub struct Sense {
     /// frame, buttons, supply voltage).
     pub board: Option<BoardReading>,
     /// The robot's planar pose, world frame, as the loop estimates it this tick (filled by the
-    /// robot loop after reading the plant; today from the ground-truth base pose where the plant
-    /// has one).
+    /// robot loop after reading the plant: the leg-odometry estimate from the joints, the IMU and
+    /// the contacts, [`super::dead_reckoning`], or the ground-truth base pose, as
+    /// `odometry.source` says).
     pub pose: Option<Pose2>,
+    /// The robot's planar velocity over the floor, m/s, world frame, from the same source as
+    /// `pose` (`odometry.source`): the mean over the last `odometry.velocity_window_s` (about a
+    /// gait cycle, so the sway cancels). `None` until there are two poses.
+    pub velocity: Option<[f64; 2]>,
 }
 
 impl Sense {
     /// Buffers for `joints` joints.
     pub fn new(joints: usize) -> Self {
-        Self { joints: vec![JointState::default(); joints], imu: None, contacts: None, base: None, board: None, pose: None }
+        Self {
+            joints: vec![JointState::default(); joints],
+            imu: None,
+            contacts: None,
+            base: None,
+            board: None,
+            pose: None,
+            velocity: None,
+        }
     }
 
     /// Torso tilt from vertical, rad: the IMU's if present, else `None` (no fall detection).

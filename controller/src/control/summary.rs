@@ -10,7 +10,7 @@
 
 use super::clock::TimingStats;
 use super::config::FinalState;
-use super::odometry::OdometrySummary;
+use super::odometry::{EstimateSummary, OdometrySummary};
 use super::plant::ImuSource;
 use super::safety::SafeReason;
 use super::sequence::SequenceReport;
@@ -116,6 +116,9 @@ pub struct RobotSummary {
     /// Ground-truth odometry up to the end or the fall (see [`super::odometry`]; all NaN
     /// without ground truth, e.g. on hardware).
     pub odometry: OdometrySummary,
+    /// The pose estimate from the robot's own sensors against that ground truth (see
+    /// [`super::dead_reckoning`]; the error fields NaN without ground truth).
+    pub estimate: EstimateSummary,
 }
 
 impl RobotSummary {
@@ -313,6 +316,23 @@ impl std::fmt::Display for RunSummary {
                 u8::from(r.fall_tick.is_some())
             )?;
         }
+        for (i, r) in self.robots.iter().enumerate() {
+            let e = &r.estimate;
+            if e.samples > 0 {
+                writeln!(
+                    f,
+                    "robot {i} estimate source {} stance {} forward_m {:.3} end_error_m {:.3} end_error_pct {:.2} max_error_m {:.3} heading_error_deg {:.2} velocity_error_mps {:.3}",
+                    e.source,
+                    e.stance,
+                    e.distance_m,
+                    e.end_error_m,
+                    e.end_error_pct_of_distance,
+                    e.max_error_m,
+                    e.heading_error_deg,
+                    e.velocity_error_mps
+                )?;
+            }
+        }
         Ok(())
     }
 }
@@ -327,6 +347,16 @@ impl RunSummary {
                 write!(f, " max_tilt_rad {:.4} final_tilt_rad {:.4}", r.max_tilt_rad, r.final_tilt_rad)?;
             }
             writeln!(f, " clamped {} rate_limited {}", r.clamped, r.rate_limited)?;
+        }
+        for (i, r) in self.robots.iter().enumerate() {
+            let e = &r.estimate;
+            if e.samples > 0 {
+                writeln!(
+                    f,
+                    "robot {i} estimate source {} stance {} forward_m {:.3} end_xy_m {:.3} {:.3} heading_change_deg {:.1}",
+                    e.source, e.stance, e.distance_m, e.end_xy_m[0], e.end_xy_m[1], e.heading_change_deg
+                )?;
+            }
         }
         let s = &h.sequence;
         let at = |k: Option<u64>| k.map_or_else(|| "none".to_string(), |k| format!("{:.3}", self.tick_s(k)));

@@ -28,7 +28,10 @@ impl Report {
 
     /// One robot's walk as JSON: the odometry keys (`distance_m`, `mean_speed_mps`,
     /// `lateral_drift_m`, `heading_change_deg`, …), `falls` (0 or 1: a fallen robot stops),
-    /// `fall_time_s` (`null` if none), tilt, height and the limiter counts.
+    /// `fall_time_s` (`null` if none), tilt, height, the limiter counts and
+    /// `odometry_estimate` (the pose estimate from the robot's own sensors and its error against
+    /// the ground truth: `end_error_m`, `end_error_pct_of_distance`, `max_error_m`,
+    /// `heading_error_deg`, …).
     pub fn robot_json(r: &RobotSummary, dt_s: f64) -> serde_json::Value {
         let mut v = serde_json::to_value(r.odometry).unwrap_or_default();
         if let Some(m) = v.as_object_mut() {
@@ -39,12 +42,14 @@ impl Report {
             m.insert("clamped".into(), r.clamped.into());
             m.insert("rate_limited".into(), r.rate_limited.into());
             m.insert("phase_resets".into(), r.phase_resets.into());
+            m.insert("odometry_estimate".into(), serde_json::to_value(r.estimate).unwrap_or_default());
         }
         v
     }
 
     /// One robot on hardware as JSON: `falls`, `fall_time_s`, with an IMU `max_tilt_rad` and
-    /// `final_tilt_rad`, and the limiter counts (nothing hardware cannot measure).
+    /// `final_tilt_rad`, the limiter counts and `odometry_estimate` (the estimated walk; its
+    /// error fields `null`: there is no ground truth).
     pub fn hardware_robot_json(r: &RobotSummary, s: &RunSummary) -> serde_json::Value {
         let mut m = serde_json::Map::new();
         m.insert("falls".into(), u8::from(r.fall_tick.is_some()).into());
@@ -55,6 +60,7 @@ impl Report {
         }
         m.insert("clamped".into(), r.clamped.into());
         m.insert("rate_limited".into(), r.rate_limited.into());
+        m.insert("odometry_estimate".into(), serde_json::to_value(r.estimate).unwrap_or_default());
         m.into()
     }
 
@@ -143,29 +149,54 @@ impl Report {
     }
 
     /// The human-readable walk lines: per robot distance, mean speed, drift, heading change,
-    /// falls.
+    /// falls; and where the pose was estimated, the estimate's error against the ground truth.
     pub fn walk_lines(&self) -> Vec<String> {
         let s = &self.summary;
-        s.robots
-            .iter()
-            .enumerate()
-            .map(|(i, r)| {
-                let o = &r.odometry;
-                let fall = r
-                    .fall_tick
-                    .map_or_else(|| "no fall".to_string(), |k| format!("FELL at {:.2} s", k as f64 * s.dt_s));
-                format!(
-                    "walk robot {i}: {:.2} m forward in {:.1} s, mean speed {:.3} m/s (from {:.1} s), lateral drift {:+.3} m ({:.1} %), heading change {:+.1} deg, {fall}",
-                    o.distance_m,
-                    s.time_s,
-                    o.mean_speed_mps,
-                    o.duration_s - o.speed_window_s,
-                    o.lateral_drift_m,
-                    100.0 * o.drift_ratio,
-                    o.heading_change_deg
-                )
-            })
-            .collect()
+        let mut out = Vec::with_capacity(2 * s.robots.len());
+        for (i, r) in s.robots.iter().enumerate() {
+            let o = &r.odometry;
+            let fall =
+                r.fall_tick.map_or_else(|| "no fall".to_string(), |k| format!("FELL at {:.2} s", k as f64 * s.dt_s));
+            out.push(format!(
+                "walk robot {i}: {:.2} m forward in {:.1} s, mean speed {:.3} m/s (from {:.1} s), lateral drift {:+.3} m ({:.1} %), heading change {:+.1} deg, {fall}",
+                o.distance_m,
+                s.time_s,
+                o.mean_speed_mps,
+                o.duration_s - o.speed_window_s,
+                o.lateral_drift_m,
+                100.0 * o.drift_ratio,
+                o.heading_change_deg
+            ));
+            if let Some(line) = Self::estimate_line(i, r) {
+                out.push(line);
+            }
+        }
+        out
+    }
+
+    /// Robot `i`'s odometry-estimate line (`None` if nothing was estimated): the estimated
+    /// distance and heading change, and against the ground truth the end error (m and % of the
+    /// path), the largest error and the end heading error.
+    pub fn estimate_line(i: usize, r: &RobotSummary) -> Option<String> {
+        let e = &r.estimate;
+        if e.samples == 0 {
+            return None;
+        }
+        let mut t = format!(
+            "odometry estimate robot {i} (stance from {}): {:.2} m forward, heading change {:+.1} deg",
+            e.stance, e.distance_m, e.heading_change_deg
+        );
+        if e.end_error_m.is_finite() {
+            t.push_str(&format!(
+                "; error at the end {:.3} m ({:.1} % of {:.2} m walked), at most {:.3} m, heading {:+.2} deg",
+                e.end_error_m,
+                e.end_error_pct_of_distance,
+                r.odometry.path_length_m,
+                e.max_error_m,
+                e.heading_error_deg
+            ));
+        }
+        Some(t)
     }
 }
 
