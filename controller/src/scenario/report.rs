@@ -42,9 +42,18 @@ impl Report {
             m.insert("clamped".into(), r.clamped.into());
             m.insert("rate_limited".into(), r.rate_limited.into());
             m.insert("phase_resets".into(), r.phase_resets.into());
-            m.insert("odometry_estimate".into(), serde_json::to_value(r.estimate).unwrap_or_default());
+            m.insert("odometry_estimate".into(), Self::estimate_json(r));
         }
         v
+    }
+
+    /// The robot's pose estimate and its error as JSON (`null` if nothing was estimated, e.g.
+    /// the twin's own ground-truth report).
+    pub fn estimate_json(r: &RobotSummary) -> serde_json::Value {
+        match r.estimate.samples {
+            0 => serde_json::Value::Null,
+            _ => serde_json::to_value(r.estimate).unwrap_or_default(),
+        }
     }
 
     /// One robot on hardware as JSON: `falls`, `fall_time_s`, with an IMU `max_tilt_rad` and
@@ -60,7 +69,7 @@ impl Report {
         }
         m.insert("clamped".into(), r.clamped.into());
         m.insert("rate_limited".into(), r.rate_limited.into());
-        m.insert("odometry_estimate".into(), serde_json::to_value(r.estimate).unwrap_or_default());
+        m.insert("odometry_estimate".into(), Self::estimate_json(r));
         m.into()
     }
 
