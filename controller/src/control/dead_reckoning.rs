@@ -9,8 +9,11 @@
 //! 1. **Leg kinematics.** Each leg's six bus joints (`l_hip_yaw` … `l_ank_roll`, `r_…`, the bus
 //!    frame of [`crate::pattern::ik`]) give the ankle point relative to the torso origin, torso
 //!    frame: the hip point (`±hip_y_m`, `hip_z_m`) plus [`leg_fk`].
-//! 2. **Orientation.** The IMU quaternion (torso → world) rotates both vectors into
-//!    world-oriented axes; its yaw is offset once, at the first IMU reading, so that the
+//! 2. **Orientation.** The torso orientation rotates both vectors into world-oriented axes:
+//!    its heading from the IMU, its tilt (roll, pitch) from the stance leg, taking the stance
+//!    sole as flat on the floor (`tilt = "stance_foot"`, shipped: free of the attitude filter's
+//!    tilt error, which made the estimate 2 % short on the hardware twin) or from the IMU
+//!    (`tilt = "imu"`). The IMU yaw is offset once, at the first IMU reading, so that the
 //!    estimate starts at the start pose's heading (in MuJoCo the offset is 0; on hardware the
 //!    attitude filter starts at yaw 0, the start pose's). Without an IMU reading the last
 //!    orientation is kept (upright at the start heading before the first one).
@@ -90,6 +93,19 @@ impl StanceSource {
     }
 }
 
+/// Where the torso's tilt (roll and pitch) for the leg vectors comes from (`odometry.tilt`); the
+/// heading is always the IMU's.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum TiltSource {
+    /// The IMU orientation (on hardware: the attitude filter's).
+    Imu,
+    /// The stance leg's kinematics, taking the stance sole as flat on the floor (no IMU tilt
+    /// error; the first tick uses the IMU).
+    #[default]
+    StanceFoot,
+}
+
 /// `[odometry]` of the control config: where the loop's pose comes from and how the estimate is
 /// made.
 #[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
@@ -99,6 +115,8 @@ pub struct OdometryConfig {
     pub source: PoseSource,
     /// How the stance foot is found: `"auto"` (default), `"contacts"` or `"kinematics"`.
     pub stance: StanceSource,
+    /// Torso tilt for the leg vectors: `"stance_foot"` (default) or `"imu"`.
+    pub tilt: TiltSource,
     /// Contacts: the other foot becomes the stance foot once it carries more than this share of
     /// both feet's vertical load (0.5..1; above 0.5 is the hysteresis).
     pub switch_load_share: f64,
@@ -112,12 +130,14 @@ pub struct OdometryConfig {
 }
 
 impl Default for OdometryConfig {
-    /// Estimate, stance from contacts where there are any, load share 0.6, margin 3 mm,
+    /// Estimate, stance from contacts where there are any, tilt from the stance foot, load share
+    /// 0.6, margin 3 mm,
     /// velocity over 0.6 s (the shipped gait's cycle), the OP3's legs.
     fn default() -> Self {
         Self {
             source: PoseSource::Estimate,
             stance: StanceSource::Auto,
+            tilt: TiltSource::StanceFoot,
             switch_load_share: 0.6,
             switch_margin_m: 0.003,
             velocity_window_s: 0.6,
@@ -313,16 +333,29 @@ impl DeadReckoning {
             // q_offset (about Z) ⊗ q_imu.
             self.quat = [c * w - s * z, c * x - s * y, c * y + s * x, c * z + s * w];
         }
-        let mut feet = [[0.0; 3]; 2];
-        for (s, side) in [Side::Left, Side::Right].into_iter().enumerate() {
-            let mut q = [0.0; 6];
+        let mut qs = [[0.0; 6]; 2];
+        for (s, q) in qs.iter_mut().enumerate() {
             for (j, &b) in self.idx[s].iter().enumerate() {
                 q[j] = joints.get(b).map_or(f64::NAN, |x| x.position);
             }
             if !q.iter().all(|v| v.is_finite()) {
                 return self.pose;
             }
-            feet[s] = rotate(&self.quat, &ankle_in_torso(&self.cfg.geometry, side, &q));
+        }
+        let orient = match (self.cfg.tilt, self.started) {
+            (TiltSource::StanceFoot, true) => {
+                let side = if self.stance == 0 { Side::Left } else { Side::Right };
+                // Torso relative to a level frame turned with the stance sole, yaw removed,
+                // then turned to the IMU heading.
+                let m = conj(sole_quat(side, &qs[self.stance]));
+                let tilt = qmul(qz(-yaw_of(&m)), m);
+                qmul(qz(yaw_of(&self.quat)), tilt)
+            }
+            _ => self.quat,
+        };
+        let mut feet = [[0.0; 3]; 2];
+        for (s, side) in [Side::Left, Side::Right].into_iter().enumerate() {
+            feet[s] = rotate(&orient, &ankle_in_torso(&self.cfg.geometry, side, &qs[s]));
         }
         if !self.started {
             self.stance = self.initial_stance(&feet, contacts);
@@ -454,6 +487,42 @@ impl PoseTracker {
     pub fn summary(&self, truth: &OdometrySummary) -> EstimateSummary {
         self.check.summary(truth)
     }
+}
+
+/// Quaternion product `a ⊗ b`, `[w, x, y, z]`.
+fn qmul(a: [f64; 4], b: [f64; 4]) -> [f64; 4] {
+    [
+        a[0] * b[0] - a[1] * b[1] - a[2] * b[2] - a[3] * b[3],
+        a[0] * b[1] + a[1] * b[0] + a[2] * b[3] - a[3] * b[2],
+        a[0] * b[2] - a[1] * b[3] + a[2] * b[0] + a[3] * b[1],
+        a[0] * b[3] + a[1] * b[2] - a[2] * b[1] + a[3] * b[0],
+    ]
+}
+
+/// The conjugate (inverse rotation) of a unit quaternion.
+fn conj(q: [f64; 4]) -> [f64; 4] {
+    [q[0], -q[1], -q[2], -q[3]]
+}
+
+/// Rotation by `a` rad about one axis (`k` = 1: X, 2: Y, 3: Z).
+fn axis(k: usize, a: f64) -> [f64; 4] {
+    let (s, c) = (0.5 * a).sin_cos();
+    let mut q = [c, 0.0, 0.0, 0.0];
+    q[k] = s;
+    q
+}
+
+fn qz(a: f64) -> [f64; 4] {
+    axis(3, a)
+}
+
+/// The sole's orientation in the torso frame (sole → torso) from one leg's bus-frame angles `q`
+/// ([`LEG_JOINTS`] order): hip yaw about Z, hip roll about X, the pitch joints about Y, ankle
+/// roll about X, with the signs of [`crate::pattern::ik`].
+pub fn sole_quat(side: Side, q: &[f64; 6]) -> [f64; 4] {
+    let s = side.sign();
+    let pitch = s * (q[2] + q[3]) - s * q[4];
+    qmul(qmul(qmul(qz(-q[0]), axis(1, -q[1])), axis(2, pitch)), axis(1, q[5]))
 }
 
 /// A foot's vertical load, N (0 without contact).
@@ -650,6 +719,51 @@ mod tests {
     }
 
     #[test]
+    fn the_stance_foot_gives_the_torso_tilt_the_imu_gets_wrong() {
+        // Both legs solved for level ankle targets with the torso leaning forward by 0.2 rad
+        // (soles flat): the stance sole's orientation gives that lean back.
+        let g = LegGeometry::OP3;
+        let n = names();
+        let lean = 0.2;
+        let targets = [[0.01, 0.0, -0.2], [-0.01, 0.0, -0.2]];
+        let solve = |lean: f64| {
+            let mut out = vec![JointState::default(); n.len()];
+            for (s, side) in [Side::Left, Side::Right].into_iter().enumerate() {
+                let a = leg_ik(&g, side, &FootTarget { ankle: targets[s], yaw: 0.0 }, lean).unwrap();
+                for (suffix, v) in a.named() {
+                    let k = n.iter().position(|j| *j == format!("{}{suffix}", side.prefix())).unwrap();
+                    out[k].position = v;
+                }
+            }
+            out
+        };
+        let q = solve(lean);
+        let leg = |side: Side, q: &[JointState]| {
+            let mut a = [0.0; 6];
+            for (j, suffix) in LEG_JOINTS.iter().enumerate() {
+                a[j] = q[n.iter().position(|x| *x == format!("{}{suffix}", side.prefix())).unwrap()].position;
+            }
+            a
+        };
+        let m = conj(sole_quat(Side::Left, &leg(Side::Left, &q)));
+        let nose = rotate(&m, &[1.0, 0.0, 0.0]);
+        assert!((nose[2] + lean.sin()).abs() < 1e-9 && nose[1].abs() < 1e-9, "{nose:?}");
+        // The torso pitches about its hips over the fixed ankles while the IMU stays upright
+        // (wrong): with the tilt from the stance foot the torso origin moves by −hip_z·sin(lean).
+        for (tilt, want) in [(TiltSource::StanceFoot, -g.hip_z_m * lean.sin()), (TiltSource::Imu, f64::NAN)] {
+            let cfg = OdometryConfig { tilt, ..OdometryConfig::default() };
+            let mut dr = DeadReckoning::new(&cfg, &n, 0.008).unwrap();
+            dr.update(&solve(0.0), Some(&imu(0.0)), None, Pose2::default());
+            let p = dr.update(&q, Some(&imu(0.0)), None, Pose2::default());
+            if want.is_finite() {
+                assert!((p.x - want).abs() < 1e-9 && p.y.abs() < 1e-9, "{tilt:?}: {p:?}, want x = {want}");
+            } else {
+                assert!((p.x + g.hip_z_m * lean.sin()).abs() > 1e-3, "the upright IMU misses the lean: {p:?}");
+            }
+        }
+    }
+
+    #[test]
     fn the_imu_yaw_is_offset_to_the_start_heading_and_bad_input_keeps_the_pose() {
         let n = names();
         let mut dr = DeadReckoning::new(&OdometryConfig::default(), &n, 0.008).unwrap();
@@ -680,7 +794,9 @@ mod tests {
         c.geometry.shin_m = 0.0;
         assert_eq!(c.validate().unwrap_err().0, "odometry.geometry.shin_m");
         assert!(OdometryConfig::default().validate().is_ok());
-        let c: OdometryConfig = toml::from_str("source = \"ground_truth\"\nstance = \"kinematics\"").unwrap();
+        let c: OdometryConfig =
+            toml::from_str("source = \"ground_truth\"\nstance = \"kinematics\"\ntilt = \"imu\"").unwrap();
+        assert_eq!(c.tilt, TiltSource::Imu);
         assert_eq!(
             (c.source, c.stance, c.geometry),
             (PoseSource::GroundTruth, StanceSource::Kinematics, LegGeometry::OP3)
