@@ -17,6 +17,7 @@ mod cpg_cli;
 mod cpg_observe;
 mod inputs;
 mod navigation;
+mod odometry;
 mod pattern;
 mod retarget;
 mod scenes;

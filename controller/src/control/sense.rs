@@ -22,9 +22,14 @@ pub struct Sense {
     /// frame, buttons, supply voltage).
     pub board: Option<BoardReading>,
     /// The robot's planar pose, world frame, as the loop estimates it this tick (filled by the
-    /// robot loop after reading the plant; today from the ground-truth base pose where the plant
-    /// has one).
+    /// robot loop after reading the plant: the leg-odometry estimate from the joints, the IMU and
+    /// the contacts, [`super::dead_reckoning`], or the ground-truth base pose, as
+    /// `odometry.source` says).
     pub pose: Option<Pose2>,
+    /// The robot's planar velocity over the floor, m/s, world frame, from the same source as
+    /// `pose` (`odometry.source`): the mean over the last `odometry.velocity_window_s` (about a
+    /// gait cycle, so the sway cancels). `None` until there are two poses.
+    pub velocity: Option<[f64; 2]>,
 }
 
 impl Sense {
@@ -37,6 +42,7 @@ impl Sense {
             base: None,
             board: None,
             pose: None,
+            velocity: None,
         }
     }
 
