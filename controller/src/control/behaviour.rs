@@ -440,11 +440,11 @@ impl Behaviour {
         self.drive = Drive::Command(c);
     }
 
-    /// This robot as the others see it: its estimated pose and velocity (`walking` false before
-    /// the first pose).
+    /// This robot as the others see it: its estimated pose and velocity (the odometry's, else the
+    /// pose differenced over a gait cycle; `walking` false before the first pose).
     pub fn agent(&self, sense: &Sense) -> Agent {
         match sense.pose {
-            Some(pose) => Agent { pose, velocity: self.velocity.velocity(), walking: true },
+            Some(pose) => Agent { pose, velocity: sense.velocity.unwrap_or(self.velocity.velocity()), walking: true },
             None => Agent::default(),
         }
     }
