@@ -280,7 +280,7 @@ pub fn short_clip_cycle(
     let diff = |a: usize, b: usize| -> f64 { (0..x.nrows()).map(|r| (x[(r, a)] - x[(r, b)]).powi(2)).sum() };
     let lmin = ((opts.min_period_s * rate_hz).ceil() as usize).max(2);
     let lmax = ((opts.max_period_s * rate_hz).floor() as usize).min(n - 1);
-    let usable = |l: usize| l <= n - 1 && (l == n - 1 || (n - l >= 3 && (n - l) as f64 >= 0.15 * l as f64));
+    let usable = |l: usize| l < n && (l == n - 1 || (n - l >= 3 && (n - l) as f64 >= 0.15 * l as f64));
     let mismatch = |l: usize| (0..n - l).map(|t| diff(t, t + l)).sum::<f64>() / (n - l) as f64 / (2.0 * var);
     let mut best: Option<(usize, f64)> = None;
     // A loop clip (l = n − 1): its last frame closes onto its first.
