@@ -115,7 +115,7 @@ fn experiment_runs_the_main_run_the_sweep_and_records_the_portrait() {
     let settings = SyncSettings {
         robots: 3,
         cycles: 8,
-        sweep_per_s: vec![4.0, 12.0],
+        sweep_per_s: vec![4.0, cfg.coupling.strength],
         record_portrait: true,
         ..SyncSettings::default()
     };
@@ -130,7 +130,7 @@ fn experiment_runs_the_main_run_the_sweep_and_records_the_portrait() {
     assert!(portrait.iter().all(|tr| tr.len() > 100 && tr.iter().all(|(y, v)| y.is_finite() && v.is_finite())));
     // The sweep: one row per strength, in order, without portraits; the row at the main
     // strength repeats the main run's lock figures.
-    assert_eq!(rep.sweep.iter().map(|p| p.strength_per_s).collect::<Vec<_>>(), [4.0, 12.0]);
+    assert_eq!(rep.sweep.iter().map(|p| p.strength_per_s).collect::<Vec<_>>(), [4.0, cfg.coupling.strength]);
     assert!(rep.sweep.iter().all(|p| p.result.portrait.is_none()));
     assert_eq!(rep.sweep[1].result.lock_summary(), rep.result.lock_summary());
     assert!(rep.pca_comparison.is_none());

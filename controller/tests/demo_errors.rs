@@ -107,11 +107,11 @@ fn joint_set_the_file_cannot_fill() {
     let m = e.to_string();
     assert!(matches!(e, DemoError::MissingJoints { .. }));
     assert!(m.contains("family `generic`") && m.contains("paper17"), "{m}");
-    assert!(m.contains("missing joint(s) spine, chest, head, l_shoulder"), "{m}");
+    assert!(m.contains("missing joint(s) spine, head, l_shoulder"), "{m}");
     assert!(m.contains("l_knee: [LeftLeg, LeftLowerLeg"), "{m}");
     assert!(!m.contains("pelvis:"), "pelvis (Hips) was found: {m}");
-    // neck is identity-on-missing, so it is not listed
-    assert!(!m.contains("neck"), "{m}");
+    // neck and chest are identity-on-missing, so they are not listed
+    assert!(!m.contains("neck") && !m.contains("chest"), "{m}");
 }
 
 #[test]

@@ -303,6 +303,8 @@ mod can {
             t.insert(key.into(), dir.join(rel).display().to_string().into());
         }
         t.insert("robot".into(), ROBOT.into());
+        // Six actuators, no OP3 legs: no leg odometry.
+        t["odometry"].as_table_mut().unwrap().insert("source".into(), "ground_truth".into());
         let startup = t["startup"].as_table_mut().unwrap();
         startup.insert("gait_fade_s".into(), 0.5.into());
         startup.insert("sit_s".into(), 2.0.into());

@@ -295,7 +295,7 @@ fn invalid_and_not_live_edits_are_rejected_and_the_run_goes_on_unchanged() {
             true,
             "r_hip_roll = [-0.9424777960769379, 0.9424777960769379]",
             "r_hip_roll = [0.4, -0.4]",
-            &["r_hip_roll", "outside limits [0.4, -0.4]", "control.toml"],
+            &["limits.r_hip_roll", "min <= max", "control.toml"],
         ),
     ];
     for (c, from, to, want) in cases {

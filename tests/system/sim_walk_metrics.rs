@@ -57,5 +57,5 @@ fn sim_help_shows_the_new_flags_and_the_60_s_default() {
     let out = std::process::Command::new(bin()).args(["sim", "--help"]).output().unwrap();
     let help = String::from_utf8(out.stdout).unwrap();
     assert!(help.contains("--json"), "{help}");
-    assert!(help.contains("[default: 60]"), "{help}");
+    assert!(help.contains("[default: 60 (the straight-walk check)"), "{help}");
 }

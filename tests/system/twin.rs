@@ -421,7 +421,7 @@ fn check_fall(run: &serde_json::Value, twin: &serde_json::Value, on_fall: &str) 
 }
 
 #[test]
-fn a_fall_while_walking_reaches_torque_off_within_two_cycles() {
+fn a_fall_while_walking_reaches_torque_off_within_three_control_periods() {
     let _turn = common::real_time_turn();
     let (run, twin, te) = fall_through_the_twin("torque_off");
     check_fall(&run, &twin, "torque_off");
@@ -430,7 +430,7 @@ fn a_fall_while_walking_reaches_torque_off_within_two_cycles() {
 }
 
 #[test]
-fn a_fall_while_walking_reaches_hold_within_two_cycles() {
+fn a_fall_while_walking_reaches_hold_within_three_control_periods() {
     let _turn = common::real_time_turn();
     let (run, twin, te) = fall_through_the_twin("hold");
     check_fall(&run, &twin, "hold");
