@@ -432,3 +432,17 @@ impl<P: synergait::control::Plant> synergait::control::Plant for LockStep<P> {
         self.0.imu_source()
     }
 }
+
+/// The shipped control config with a shorter gait fade (0.5 s) and sit (2 s), its relative
+/// paths made absolute so it works from a temporary file.
+pub fn fast_control() -> tempfile::NamedTempFile {
+    let dir = root().join("config/control");
+    let text = std::fs::read_to_string(dir.join("default.toml")).unwrap();
+    let text = text
+        .replace("\"../", &format!("\"{}/../", dir.display()))
+        .replace("gait_fade_s = 2.0", "gait_fade_s = 0.5")
+        .replace("sit_s = 3.0", "sit_s = 2.0");
+    let mut f = tempfile::NamedTempFile::with_suffix(".toml").unwrap();
+    std::io::Write::write_all(&mut f, text.as_bytes()).unwrap();
+    f
+}

@@ -142,19 +142,6 @@ fn run_reports_a_servo_fault_and_fails() {
     assert_eq!(bus(&emu.port, &["read", "1", "64"]).1.trim(), "0");
 }
 
-/// The shipped control config with a short fade-out and sit (its relative paths made absolute).
-fn fast_control() -> tempfile::NamedTempFile {
-    let dir = common::root().join("config/control");
-    let text = std::fs::read_to_string(dir.join("default.toml")).unwrap();
-    let text = text
-        .replace("\"../", &format!("\"{}/../", dir.display()))
-        .replace("gait_fade_s = 2.0", "gait_fade_s = 0.5")
-        .replace("sit_s = 3.0", "sit_s = 2.0");
-    let mut f = tempfile::NamedTempFile::with_suffix(".toml").unwrap();
-    std::io::Write::write_all(&mut f, text.as_bytes()).unwrap();
-    f
-}
-
 /// `synergait run` with its stdin on a pseudo-terminal and no `--yes`: it stands up, then waits
 /// (no walking phase) until Enter is typed on that terminal, then walks.
 #[test]
@@ -165,7 +152,7 @@ fn run_on_a_terminal_waits_for_enter_before_the_gait() {
     let emu = emulate(&[]);
     let robot = robot();
     common::pose_emulated(&emu.port, robot.path(), &common::shipped_control().sit);
-    let cfg = fast_control();
+    let cfg = common::fast_control();
     let dir = tempfile::tempdir().unwrap();
     let log = dir.path().join("run.csv");
     let (master, slave, tty) = firmware_bridge::emulator::pty::terminal_pair().unwrap();

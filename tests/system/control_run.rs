@@ -35,20 +35,6 @@ fn robot_with(edits: &[(&str, &str)]) -> tempfile::NamedTempFile {
     f
 }
 
-/// The shipped control config with a shorter gait fade (0.5 s) and sit (2 s), its relative
-/// paths made absolute so it works from a temporary file.
-fn fast_control() -> tempfile::NamedTempFile {
-    let dir = common::root().join("config/control");
-    let text = std::fs::read_to_string(dir.join("default.toml")).unwrap();
-    let text = text
-        .replace("\"../", &format!("\"{}/../", dir.display()))
-        .replace("gait_fade_s = 2.0", "gait_fade_s = 0.5")
-        .replace("sit_s = 3.0", "sit_s = 2.0");
-    let mut f = tempfile::NamedTempFile::with_suffix(".toml").unwrap();
-    std::io::Write::write_all(&mut f, text.as_bytes()).unwrap();
-    f
-}
-
 fn run(port: &str, robot: &tempfile::NamedTempFile, extra: &[&str]) -> (Output, String, String) {
     let out = Command::new(BIN)
         .args(["run", "--port", port, "--robot"])
@@ -222,7 +208,7 @@ fn ctrl_c_while_waiting_for_the_start_sits_down() {
     // Near [sit]: no --force. No --yes and stdin is no terminal: the Start button confirms.
     let emu = emulate(&[]);
     let robot = robot();
-    let cfg = fast_control();
+    let cfg = common::fast_control();
     common::pose_emulated(&emu.port, robot.path(), &common::shipped_control().sit);
     let cfgp = cfg.path().to_str().unwrap();
     let (child, err, seen) =
@@ -244,7 +230,7 @@ fn ctrl_c_while_waiting_for_the_start_sits_down() {
 fn a_signal_while_walking_sits_down(sig: &str) {
     let emu = emulate(&[]);
     let robot = robot();
-    let cfg = fast_control();
+    let cfg = common::fast_control();
     common::pose_emulated(&emu.port, robot.path(), &common::shipped_control().sit);
     let dir = tempfile::tempdir().unwrap();
     let log = dir.path().join("run.csv");
@@ -289,7 +275,7 @@ fn ctrl_z_while_walking_sits_down_instead_of_suspending() {
 fn a_closed_stdout_sits_down_and_torques_off_without_panicking() {
     let emu = emulate(&[]);
     let robot = robot();
-    let cfg = fast_control();
+    let cfg = common::fast_control();
     common::pose_emulated(&emu.port, robot.path(), &common::shipped_control().sit);
     let dir = tempfile::tempdir().unwrap();
     let log = dir.path().join("run.csv");
@@ -371,7 +357,7 @@ fn emulator_in_sit(robot: &tempfile::NamedTempFile) -> firmware_bridge::emulator
 #[test]
 fn the_start_button_starts_the_gait_and_the_mode_button_stops_it() {
     let robot = robot();
-    let cfg = fast_control();
+    let cfg = common::fast_control();
     let emu = emulator_in_sit(&robot);
     let port = emu.path().to_str().unwrap().to_string();
     let (child, err, mut seen) =
@@ -405,7 +391,7 @@ fn the_start_button_starts_the_gait_and_the_mode_button_stops_it() {
 #[test]
 fn a_fall_goes_straight_to_the_safe_state_and_exits_4() {
     let robot = robot();
-    let cfg = fast_control();
+    let cfg = common::fast_control();
     let emu = emulator_in_sit(&robot);
     let port = emu.path().to_str().unwrap().to_string();
     let args = ["--port", port.as_str(), "--config", cfg.path().to_str().unwrap(), "--yes"];

@@ -70,3 +70,19 @@ fn a_scene_of_ten_thousand_robots_is_refused_at_once() {
     assert!(!out.status.success());
     assert!(err.contains("--robots: expected 1..=64, found 10000"), "{err}");
 }
+
+#[test]
+fn a_friction_or_a_push_no_floor_or_robot_has_is_refused() {
+    for (args, want) in [
+        (&["--friction", "1e300"][..], "--friction: expected a friction coefficient in [0.01, 10], found 1e300"),
+        (
+            &["--push-at", "0.1", "--push-ns", "1e9"][..],
+            "--push-ns: expected an impulse in [0, 20] N·s, found 1000000000",
+        ),
+    ] {
+        let out = Command::new(BIN).args(["sim", "--duration", "0.5"]).args(args).output().unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success(), "{args:?}");
+        assert!(err.contains(want), "{err}");
+    }
+}

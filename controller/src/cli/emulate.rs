@@ -90,22 +90,16 @@ pub struct EmulateArgs {
     /// --physics: push window, s (the impulse as a constant force over it) [default: 0.1].
     #[arg(long, value_name = "SECONDS", requires = "push_at")]
     pub push_window: Option<f64>,
-    /// SCHED_FIFO priority 1..=99 for the emulator (its pty server and, with --physics, the
-    /// paced simulation), as `run --rt-priority` (a clear message if not permitted).
-    #[arg(long, value_name = "PRIO")]
-    pub rt_priority: Option<i32>,
-    /// Lock the emulator's memory (mlockall; a clear message if not permitted).
-    #[arg(long)]
-    pub mlock: bool,
-    /// Pin the emulator to this CPU.
-    #[arg(long, value_name = "CPU")]
-    pub cpu: Option<usize>,
+    /// Real-time settings of the emulator (its pty server and, with --physics, the paced
+    /// simulation), as for `run`.
+    #[command(flatten)]
+    pub rt: super::run::RtArgs,
 }
 
 /// Applies the real-time flags before any thread starts (threads inherit the policy), each
 /// report line to stderr.
 fn real_time(args: &EmulateArgs) -> anyhow::Result<()> {
-    let req = crate::control::rt::RtRequest { priority: args.rt_priority, lock_memory: args.mlock, cpu: args.cpu };
+    let req = args.rt.request();
     for line in crate::control::rt::apply(&req).map_err(anyhow::Error::msg)? {
         eprintln!("emulator: {line}");
     }

@@ -49,6 +49,28 @@ Examples:
   synergait run --port /dev/ttyUSB0 --watch   # live gait edits, see `synergait sim --help`
   synergait run --port /dev/ttyUSB0 --teleop  # drive it from the keyboard";
 
+/// Real-time settings of a paced process (`run`, `emulate`), each with a clear message if the
+/// system does not permit it.
+#[derive(Debug, Clone, Default, clap::Args)]
+pub struct RtArgs {
+    /// SCHED_FIFO priority 1..=99 for the paced thread.
+    #[arg(long, value_name = "PRIO")]
+    pub rt_priority: Option<i32>,
+    /// Lock the process memory (mlockall).
+    #[arg(long)]
+    pub mlock: bool,
+    /// Pin the process to this CPU.
+    #[arg(long, value_name = "CPU")]
+    pub cpu: Option<usize>,
+}
+
+impl RtArgs {
+    /// The request these flags make.
+    pub fn request(&self) -> control::rt::RtRequest {
+        control::rt::RtRequest { priority: self.rt_priority, lock_memory: self.mlock, cpu: self.cpu }
+    }
+}
+
 /// Arguments of `synergait run`.
 #[derive(Debug, Clone, clap::Args)]
 #[command(after_help = AFTER_HELP)]
@@ -90,15 +112,9 @@ pub struct RunArgs {
     /// Print the summary as one JSON object (`run_time_s`, `imu`, `sequence`, `joints`, `bus`, …).
     #[arg(long)]
     pub json: bool,
-    /// SCHED_FIFO priority 1..=99 for the loop (a clear message if not permitted).
-    #[arg(long, value_name = "PRIO")]
-    pub rt_priority: Option<i32>,
-    /// Lock the process memory (mlockall; a clear message if not permitted).
-    #[arg(long)]
-    pub mlock: bool,
-    /// Pin the process to this CPU.
-    #[arg(long, value_name = "CPU")]
-    pub cpu: Option<usize>,
+    /// Real-time settings of the loop.
+    #[command(flatten)]
+    pub rt: RtArgs,
     /// Control rate, Hz (overrides the config's `rates.control_hz`).
     #[arg(long, value_name = "HZ")]
     pub rate: Option<f64>,
@@ -156,7 +172,7 @@ pub fn run(a: RunArgs) -> anyhow::Result<()> {
         robot: a.robot.clone(),
         port: a.port.clone(),
         rate_hz: a.rate,
-        rt: control::rt::RtRequest { priority: a.rt_priority, lock_memory: a.mlock, cpu: a.cpu },
+        rt: a.rt.request(),
         force: a.force,
         yes: a.yes,
         terminal,

@@ -64,6 +64,38 @@ pub struct FaultReport {
     pub last: Option<Fault>,
 }
 
+/// Largest `z·h` the oscillators' RK4 sub-step may reach, with `z` the fastest rate of the
+/// network (below RK4's stability limit of about 2.8 on the real and imaginary axes).
+pub const MAX_STEP_STIFFNESS: f64 = 2.5;
+
+/// Refuses an oscillator configuration whose RK4 sub-step `oscillator.max_step_s` cannot follow
+/// the fastest rate of the network: `z = max(3 λ k, ω₀) + n α` over the styles (λ scaled with
+/// each style's ω₀; 3 λ k bounds the van der Pol damping `λ (y² − k)` on the limit cycle,
+/// `y² ≤ 4k`; `n α` the internal velocity coupling of `n` units). Every value can lie in its own
+/// range while the combination diverges within a tick; this names the step and what it must be.
+fn check_step(
+    o: &crate::config::cpg::OscillatorConfig,
+    mu: f64,
+    omega_style: &[f64],
+    units: usize,
+) -> Result<(), GeneratorError> {
+    let z = omega_style.iter().map(|&w| (3.0 * mu * w * o.k).max(w)).fold(0.0, f64::max) + units as f64 * o.alpha;
+    if z * o.max_step_s > MAX_STEP_STIFFNESS {
+        return Err(GeneratorError::Invalid(format!(
+            "oscillator.max_step_s = {} s is too long for these oscillators: their fastest rate is {z:.1} 1/s \
+             (max(3·λ·k, ω₀) + units·α with λ {}, k {}, α {}, the fastest ω₀ {:.2} rad/s), so the integration \
+             would diverge; expected max_step_s <= {:.2e} s, or a smaller λ, k or α",
+            o.max_step_s,
+            o.lambda,
+            o.k,
+            o.alpha,
+            omega_style.iter().fold(0.0, |a: f64, &b| a.max(b)),
+            MAX_STEP_STIFFNESS / z
+        )));
+    }
+    Ok(())
+}
+
 /// The generator.
 #[derive(Debug, Clone)]
 pub struct Generator {
@@ -124,6 +156,7 @@ impl Generator {
             };
             omega_style.push(w);
         }
+        check_step(o, mu, &omega_style, model.n_sources())?;
         let params = VdpParams { lambda: mu * w_ref, k, omega0: w_ref };
         let cycle = LimitCycle::measure(params, 2048)?;
         let targets = ObserverTargets::from_model(model);

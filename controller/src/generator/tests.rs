@@ -280,3 +280,22 @@ fn control_rates_from_125_hz_to_1_khz_agree() {
     assert!((a.y - b.y).abs() < 1e-6 && (a.v - b.v).abs() < 1e-5, "{a:?} vs {b:?}");
     assert!(xa.iter().zip(&xb).all(|(p, q)| (p - q).abs() < 1e-5));
 }
+
+#[test]
+fn oscillators_the_integration_step_cannot_follow_are_refused_naming_the_step() {
+    // Every value inside its own range, the combination stiff: λ 50, k 100, α 100, h 0.02 s,
+    // ω₀ 200 rad/s.
+    let mut c = cfg(ObserverKind::Phase);
+    for s in ["neutral", "happy"] {
+        c.oscillator.omega0_rad_s.insert(s.into(), 200.0);
+    }
+    c.oscillator.lambda = 50.0;
+    c.oscillator.k = 100.0;
+    c.oscillator.alpha = 100.0;
+    c.oscillator.max_step_s = 0.02;
+    c.validate(std::path::Path::new("c.toml")).unwrap();
+    let e = Generator::new(&synthetic_model(), &c).unwrap_err().to_string();
+    assert!(e.contains("oscillator.max_step_s = 0.02 s is too long") && e.contains("expected max_step_s <="), "{e}");
+    // The shipped settings pass.
+    Generator::new(&synthetic_model(), &cfg(ObserverKind::Phase)).unwrap();
+}

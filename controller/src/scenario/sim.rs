@@ -19,6 +19,12 @@ use super::scene::{LockSetup, LockSink, PathSample, Scene, SceneMonitor, SceneRe
 use super::{build, Report, Runner, Scenario, ScenarioError};
 use crate::control::{self, ControlConfig, LoopOptions, SimPlant};
 
+/// Allowed floor friction coefficients (`--friction`): from ice to far beyond rubber on concrete;
+/// outside it MuJoCo's contact solver becomes unstable.
+pub const FRICTION_RANGE: (f64, f64) = (0.01, 10.0);
+/// Largest push impulse (`--push-ns`), N·s: it would throw the 3 kg OP3 at 7 m/s.
+pub const MAX_PUSH_NS: f64 = 20.0;
+
 /// Default push impulse, N·s.
 pub const DEFAULT_PUSH_NS: f64 = 0.5;
 
@@ -79,8 +85,11 @@ pub fn scene_world(cfg: &ControlConfig, scene: SceneConfig, robots: Option<usize
 pub fn perturb(s: &Scenario, world: &mut World) -> Result<Pushes, ScenarioError> {
     let p = &s.perturbations;
     if let Some(mu) = p.friction {
-        if !(mu.is_finite() && mu > 0.0) {
-            return Err(ScenarioError::Invalid(format!("--friction: expected a friction coefficient > 0, found {mu}")));
+        let (lo, hi) = FRICTION_RANGE;
+        if !(mu.is_finite() && (lo..=hi).contains(&mu)) {
+            return Err(ScenarioError::Invalid(format!(
+                "--friction: expected a friction coefficient in [{lo}, {hi}], found {mu:?}"
+            )));
         }
         world.set_floor_friction(mu)?;
     }
@@ -104,9 +113,9 @@ pub fn perturb(s: &Scenario, world: &mut World) -> Result<Pushes, ScenarioError>
                 "--push-at: expected seconds in [0, --duration = {d}), found {at}"
             )));
         }
-        if !(q.impulse_ns.is_finite() && q.impulse_ns >= 0.0) {
+        if !(q.impulse_ns.is_finite() && (0.0..=MAX_PUSH_NS).contains(&q.impulse_ns)) {
             return Err(ScenarioError::Invalid(format!(
-                "--push-ns: expected an impulse in N·s >= 0, found {}",
+                "--push-ns: expected an impulse in [0, {MAX_PUSH_NS}] N·s, found {:?}",
                 q.impulse_ns
             )));
         }

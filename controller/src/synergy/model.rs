@@ -406,7 +406,7 @@ impl SynergyModel {
 mod tests {
     use super::*;
 
-    fn tiny() -> SynergyModel {
+    pub(super) fn tiny() -> SynergyModel {
         SynergyModel::new(
             vec!["l_knee.x".into(), "l_knee.y".into()],
             100,
@@ -468,21 +468,7 @@ mod validation_tests {
     use super::*;
 
     fn model() -> SynergyModel {
-        SynergyModel::new(
-            vec!["l_knee.x".into(), "l_knee.y".into()],
-            100,
-            false,
-            vec![SourceSignal { re: vec![1.0, 0.0], im: vec![0.0, 0.0] }],
-            vec![vec![0.0], vec![0.25]],
-            vec![Style {
-                name: "neutral".into(),
-                period_s: 1.0,
-                means: vec![0.1, 0.0],
-                weights: vec![vec![1.0], vec![0.5]],
-                quality: 1.0,
-                phase_offset_cycles: 0.0,
-            }],
-        )
+        super::tests::tiny()
     }
 
     fn field_of(m: &SynergyModel) -> String {
