@@ -88,8 +88,10 @@ pub const HELD_GRAVITY_M_S2: f64 = 9.81;
 const SPIN_S: f64 = 100e-6;
 
 /// Ticks of published present positions a hold's goals are compared with: the host writes the
-/// positions it read, published one or two ticks before the twin sees its goals.
-pub const HOLD_HISTORY: usize = 3;
+/// positions it read, published one or two ticks before the twin sees its goals on an idle
+/// machine, and several more on a loaded one (a walking gait's goals never equal a present
+/// position exactly, so a longer history does not mistake the walk for a hold).
+pub const HOLD_HISTORY: usize = 12;
 
 /// Errors building or running a twin; each names the file, key or flag at fault.
 #[derive(Debug, thiserror::Error)]
