@@ -142,7 +142,10 @@ fn sim_flags_apply_the_perturbations() {
 #[test]
 fn bad_flag_values_are_clear_errors() {
     for (args, want) in [
-        (&["sim", "--duration", "2", "--friction=0"][..], "--friction: expected a friction coefficient in [0.01, 10], found 0.0"),
+        (
+            &["sim", "--duration", "2", "--friction=0"][..],
+            "--friction: expected a friction coefficient in [0.01, 10], found 0.0",
+        ),
         (&["sim", "--duration", "2", "--joint-noise", "2"][..], "--joint-noise: expected radians in [0, 0.5], found 2"),
         (
             &["sim", "--duration", "2", "--push-at", "5"][..],
