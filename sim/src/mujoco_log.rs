@@ -9,6 +9,11 @@
 //! the thread ([`warnings`]; [`crate::World::mujoco_warnings`] counts those of one world). An
 //! error ends the process (MuJoCo cannot continue after one), after printing it the same way.
 //!
+//! MuJoCo's instability warnings (`Nan, Inf or huge value in QACC at DOF …. The simulation is
+//! unstable.`, and the same for QPOS/QVEL), after each of which it resets the world's state, are
+//! counted apart ([`instabilities`], the message in [`last_instability`]): a run that meets one
+//! has not simulated what it reports, and the controller ends it as a fault.
+//!
 //! Nothing here runs per physics step unless MuJoCo warns (a warning is rare and allocates to
 //! print; MuJoCo reports each kind of simulation warning once per world).
 
@@ -26,6 +31,29 @@ thread_local! {
     static TIME_S: Cell<f64> = const { Cell::new(f64::NAN) };
     /// MuJoCo warnings raised on this thread.
     static WARNINGS: Cell<u64> = const { Cell::new(0) };
+    /// Of those, MuJoCo's instability warnings (each followed by a reset of the state).
+    static INSTABILITIES: Cell<u64> = const { Cell::new(0) };
+    /// The last instability warning's line.
+    static LAST_INSTABILITY: RefCell<String> = const { RefCell::new(String::new()) };
+}
+
+/// The start of MuJoCo's warning for a bad (NaN, infinite or huge) position, velocity or
+/// acceleration, after which it resets the state (`mjWARN_BADQPOS`, `BADQVEL`, `BADQACC`).
+pub const INSTABILITY_PREFIX: &str = "Nan, Inf or huge value in";
+
+/// True if `text` is MuJoCo's instability warning (see [`INSTABILITY_PREFIX`]).
+pub fn is_instability(text: &str) -> bool {
+    text.trim_start().starts_with(INSTABILITY_PREFIX)
+}
+
+/// MuJoCo instability warnings raised on this thread so far (each one reset a world's state).
+pub fn instabilities() -> u64 {
+    INSTABILITIES.with(Cell::get)
+}
+
+/// MuJoCo's text of the last instability warning raised on this thread (empty: none yet).
+pub fn last_instability() -> String {
+    LAST_INSTABILITY.with(|l| l.borrow().clone())
 }
 
 /// Routes MuJoCo's messages to stderr and the counters (idempotent). Call it before threads
@@ -94,7 +122,12 @@ fn handler(m: &MjLogMessage) {
         }
         MjtLogLevel::mjLOG_INFO | MjtLogLevel::mjLOG_DEBUG => return,
     };
-    eprintln!("{}", format_line(level, &text));
+    let line = format_line(level, &text);
+    if level == "warning" && is_instability(&text) {
+        INSTABILITIES.with(|n| n.set(n.get() + 1));
+        LAST_INSTABILITY.with(|l| *l.borrow_mut() = text.trim().replace('\n', "; "));
+    }
+    eprintln!("{line}");
 }
 
 #[cfg(test)]
@@ -109,6 +142,19 @@ mod tests {
         assert_eq!(format_line("warning", "z"), "warning: MuJoCo (scene config/robots/op3.xml, t = 1.500 s): z");
         set_context("");
         assert_eq!(format_line("note", "z"), "note: MuJoCo: z");
+    }
+
+    #[test]
+    fn an_instability_warning_is_counted_apart() {
+        install();
+        let (w, u) = (warnings(), instabilities());
+        mujoco_rs::wrappers::mj_logging::log_warning("synergait test: nothing unstable");
+        assert_eq!((warnings(), instabilities()), (w + 1, u));
+        mujoco_rs::wrappers::mj_logging::log_warning(
+            "Nan, Inf or huge value in QACC at DOF 6. The simulation is unstable. Time = 0.0100.",
+        );
+        assert_eq!((warnings(), instabilities()), (w + 2, u + 1));
+        assert!(last_instability().contains("QACC at DOF 6"), "{}", last_instability());
     }
 
     #[test]

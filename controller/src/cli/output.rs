@@ -18,6 +18,11 @@ pub const EXIT_SAFE_STATE_FAILED: u8 = 3;
 pub const EXIT_FELL: u8 = 4;
 /// Exit status of a run that ended in a bus fault (the robot is in its safe state).
 pub const EXIT_BUS_FAULT: u8 = 5;
+/// Exit status of a run whose oscillators diverged (the robots are in their safe state).
+pub const EXIT_OSCILLATOR_FAULT: u8 = 7;
+/// Exit status of a simulation that became unstable (MuJoCo's "Nan, Inf or huge value" warning
+/// and its state reset).
+pub const EXIT_SIM_UNSTABLE: u8 = 8;
 /// Exit status of a run stopped by a signal (SIGINT, SIGTERM, SIGHUP, SIGQUIT, SIGTSTP) or a
 /// closed stdout, after its stop sequence.
 pub const EXIT_INTERRUPTED: u8 = 130;
@@ -102,8 +107,34 @@ pub fn check_safe_state(r: &Report) -> anyhow::Result<()> {
     .into())
 }
 
+/// The exit status of a fault of the run, if it ended in one: the oscillators diverged
+/// ([`EXIT_OSCILLATOR_FAULT`]), the simulation became unstable ([`EXIT_SIM_UNSTABLE`]), a bus or
+/// plant fault ([`EXIT_BUS_FAULT`]).
+fn fault_exit(r: &Report) -> anyhow::Result<()> {
+    let s = &r.summary;
+    let code = match &s.stop {
+        StopReason::OscillatorsDiverged(_) => EXIT_OSCILLATOR_FAULT,
+        StopReason::SimulationUnstable(_) => EXIT_SIM_UNSTABLE,
+        stop if stop.is_fault() => EXIT_BUS_FAULT,
+        _ => return Ok(()),
+    };
+    let done = match s.is_hardware() {
+        true => s.stop_sequence(),
+        false => format!("fault at tick {}", s.fault_tick.map_or_else(|| "?".to_string(), |k| k.to_string())),
+    };
+    Err(Exit { code, message: format!("{}; {done}", s.stop) }.into())
+}
+
+/// The exit status of a `synergait sim` by how it ended: a safe state not confirmed
+/// ([`EXIT_SAFE_STATE_FAILED`]), a fault of the run (see [`run_exit`]'s codes), else success.
+pub fn sim_exit(r: &Report) -> anyhow::Result<()> {
+    check_safe_state(r)?;
+    fault_exit(r)
+}
+
 /// The exit status of a `synergait run` by how it ended, in this order: a safe state not
-/// confirmed ([`EXIT_SAFE_STATE_FAILED`]), a bus fault ([`EXIT_BUS_FAULT`]), a fall
+/// confirmed ([`EXIT_SAFE_STATE_FAILED`]), the oscillators diverging
+/// ([`EXIT_OSCILLATOR_FAULT`]), a bus fault ([`EXIT_BUS_FAULT`]), a fall
 /// ([`EXIT_FELL`]), a failed telemetry write (1), a stop signal or closed stdout
 /// ([`EXIT_INTERRUPTED`]; `signal` names it), else success (the duration ran out, the Mode
 /// button).
@@ -112,9 +143,7 @@ pub fn run_exit(r: &Report, signal: Option<&str>) -> anyhow::Result<()> {
     let s = &r.summary;
     let done = s.stop_sequence();
     let exit = |code, message| Err(Exit { code, message }.into());
-    if s.stop.is_fault() {
-        return exit(EXIT_BUS_FAULT, format!("{}; {done}", s.stop));
-    }
+    fault_exit(r)?;
     if s.fell() {
         return exit(EXIT_FELL, format!("the robot fell; {done}"));
     }
@@ -164,6 +193,7 @@ mod tests {
             stop,
             fault_tick: None,
             safe_state_tick: None,
+            cpg: Default::default(),
             safe_state_failures: if failed { vec![failure] } else { Vec::new() },
             robots: vec![robot],
             paced: true,
@@ -202,6 +232,15 @@ mod tests {
         assert!(c == EXIT_FELL && m.contains("fell") && m.contains("no sit"), "{m}");
         assert_eq!(code(&report(StopReason::BusFault("servo 9".into()), false, false), None).0, EXIT_BUS_FAULT);
         assert_eq!(code(&report(StopReason::TelemetryFailed("disk full".into()), false, false), None).0, 1);
+        let (c, m) = code(&report(StopReason::OscillatorsDiverged("robot 0 oscillator 1".into()), false, false), None);
+        assert!(c == EXIT_OSCILLATOR_FAULT && m.contains("oscillators diverged: robot 0"), "{m}");
+        let mut unstable = report(StopReason::SimulationUnstable("QACC".into()), false, false);
+        unstable.summary.hardware = None;
+        unstable.summary.fault_tick = Some(12);
+        let x = sim_exit(&unstable).unwrap_err();
+        let x = x.downcast_ref::<Exit>().expect("an Exit");
+        assert!(x.code == EXIT_SIM_UNSTABLE && x.message.contains("tick 12"), "{}", x.message);
+        assert!(sim_exit(&report(StopReason::AllRobotsSafe, true, false)).is_ok(), "a fall in sim exits 0");
         // A safe state not confirmed outranks everything.
         let (c, m) = code(&report(StopReason::BusFault("x".into()), true, true), None);
         assert!(c == EXIT_SAFE_STATE_FAILED && m.contains("no answer"), "{m}");

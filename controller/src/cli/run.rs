@@ -39,6 +39,7 @@ Exit status:
     3    a commanded safe state was not confirmed by the bus: check the robot
     4    the robot fell (it is in safety.on_fall)
     5    bus fault (the robot is in its safe state)
+    7    the oscillators diverged (the robot is in its safe state, safety.on_bus_fault)
     130  interrupted: a stop signal or a closed stdout, after the stop sequence
 
 Examples:

@@ -346,7 +346,7 @@ fn run_scene(a: &SimArgs) -> anyhow::Result<()> {
             super::output::write_summary_file(p, r)?;
         }
         println!("{}", r.to_json_with_scene(scene));
-        return super::output::check_safe_state(r);
+        return super::output::sim_exit(r);
     }
     print!("{r}");
     for line in r.walk_lines() {
@@ -358,7 +358,7 @@ fn run_scene(a: &SimArgs) -> anyhow::Result<()> {
     if let Some(p) = &a.log {
         super::output::write_summary(p, r)?;
     }
-    super::output::check_safe_state(r)
+    super::output::sim_exit(r)
 }
 
 /// Run `synergait sim`.
@@ -397,7 +397,7 @@ pub fn run(a: SimArgs) -> anyhow::Result<()> {
             super::output::write_summary_file(p, &r)?;
         }
         println!("{}", r.to_json());
-        return super::output::check_safe_state(&r);
+        return super::output::sim_exit(&r);
     }
     print!("{r}");
     for line in r.walk_lines() {
@@ -406,7 +406,7 @@ pub fn run(a: SimArgs) -> anyhow::Result<()> {
     if let Some(p) = &a.log {
         super::output::write_summary(p, &r)?;
     }
-    super::output::check_safe_state(&r)
+    super::output::sim_exit(&r)
 }
 
 /// Draws the walk figure (every robot's path; robot 0's heading, style weights, torso pitch and

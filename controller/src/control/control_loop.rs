@@ -3,7 +3,10 @@
 //! live reload ([`super::reload`]) → generator advance (CPG, observers, morph) → each robot's
 //! tick ([`super::robot_loop`]) → on a bus fault every robot's safe state in the same tick →
 //! [`Plant::advance`] (sim: physics) → wait for the next deadline (paced) or go on at once
-//! (lock-step). [`ControlLoop::finish`] runs the shutdown policy and returns the
+//! (lock-step). An oscillator the generator had to reset (non-finite, or diverging past its
+//! bound) ends the run in that tick as a fault, every robot in its safe state; so does
+//! [`ControlLoop::end_with_fault`] for faults found outside the loop (the simulation becoming
+//! unstable). [`ControlLoop::finish`] runs the shutdown policy and returns the
 //! [`RunSummary`]. The step allocates nothing (buffers are sized at set-up; errors allocate their
 //! message only when they happen).
 //!
@@ -95,6 +98,8 @@ pub struct ControlLoop<'a> {
     stop: Option<StopReason>,
     fault_tick: Option<u64>,
     safe_state_tick: Option<u64>,
+    /// Oscillator resets the generator had reported when the loop last looked.
+    cpg_resets: u64,
     seq: Option<Sequence<'a>>,
     agents: Vec<Agent>,
     command: Option<&'a SharedCommand>,
@@ -132,6 +137,7 @@ impl<'a> ControlLoop<'a> {
         let units = generator.network().units();
         let joints0 = robots.first().map_or(0, |r| r.plan.map.len());
         let paced = opts.paced || plant.real_time();
+        let cpg_resets = generator.faults().oscillator_resets;
         Ok(ControlLoop {
             plant,
             cfg,
@@ -148,6 +154,7 @@ impl<'a> ControlLoop<'a> {
             stop: None,
             fault_tick: None,
             safe_state_tick: None,
+            cpg_resets,
             seq: None,
             agents: vec![Agent::default(); n],
             command: None,
@@ -313,6 +320,9 @@ impl<'a> ControlLoop<'a> {
         if k > 0 {
             self.generator.advance(dt);
         }
+        if self.oscillator_fault(k) {
+            return Ok(self.stop.as_ref());
+        }
         let ctx = self.context(k, t, dt);
         if self.tick_robots(&ctx)? {
             return Ok(self.stop.as_ref());
@@ -462,6 +472,8 @@ impl<'a> ControlLoop<'a> {
         }
         if self.stop.is_none() && self.robots.iter().all(RobotLoop::is_safe) {
             self.stop = Some(StopReason::AllRobotsSafe);
+            // The last robot still running entered its safe state in this tick (a fall).
+            self.safe_state_tick.get_or_insert(k);
         }
         let more = self.k < self.opts.ticks || self.seq.is_some();
         if self.stop.is_none() && more {
@@ -518,6 +530,50 @@ impl<'a> ControlLoop<'a> {
         self.k += 1;
     }
 
+    /// The generator reset an oscillator since the loop last looked (a state non-finite or
+    /// diverging, see [`crate::cpg::network`]): the run ends in tick `k` as a fault. True then.
+    fn oscillator_fault(&mut self, k: u64) -> bool {
+        let f = self.generator.faults();
+        if f.oscillator_resets == self.cpg_resets {
+            return false;
+        }
+        self.cpg_resets = f.oscillator_resets;
+        let what = f.last.map_or_else(|| "an oscillator was reset".to_string(), |x| x.to_string());
+        self.fault_all(k, StopReason::OscillatorsDiverged(format!("{what} (tick {k}); the robots are in their safe state")));
+        self.k += 1;
+        true
+    }
+
+    /// Every robot still running enters its safe state (`safety.on_bus_fault`) in tick `k`, and
+    /// the run ends for `why`.
+    fn fault_all(&mut self, k: u64, why: StopReason) {
+        self.fault_tick.get_or_insert(k);
+        let policy = Some(self.cfg.safety.on_bus_fault);
+        let mut any = false;
+        for (r, rl) in self.robots.iter_mut().enumerate() {
+            if !rl.is_safe() {
+                rl.enter_safe(r, k, SafeReason::BusFault, policy, self.plant);
+                any = true;
+            }
+        }
+        for r in 0..self.robots.len() {
+            self.note_safe(r, SafeReason::BusFault);
+        }
+        if any || self.safe_state_tick.is_none() {
+            self.safe_state_tick = Some(k);
+        }
+        self.stop = Some(why);
+    }
+
+    /// Ends the run as a fault found outside the loop in the last completed tick (e.g. the
+    /// simulation became unstable, [`StopReason::SimulationUnstable`]): every robot still running
+    /// enters its safe state (`safety.on_bus_fault`), the fault and safe-state ticks are that
+    /// tick, and `why` replaces any other reason the run had to end.
+    pub fn end_with_fault(&mut self, why: StopReason) {
+        let k = self.k.saturating_sub(1);
+        self.fault_all(k, why);
+    }
+
     /// Runs [`ControlLoop::step`] until the run ends.
     pub fn run_to_end(&mut self) -> Result<(), ControlError> {
         while self.step()?.is_none() {}
@@ -560,6 +616,10 @@ impl<'a> ControlLoop<'a> {
             stop,
             fault_tick: self.fault_tick,
             safe_state_tick: self.safe_state_tick,
+            cpg: {
+                let f = self.generator.faults();
+                super::summary::CpgCounters { oscillator_resets: f.oscillator_resets, output_holds: f.output_holds }
+            },
             safe_state_failures: failures,
             robots,
             paced: self.opts.paced || self.plant.real_time(),

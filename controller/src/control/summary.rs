@@ -36,18 +36,32 @@ pub enum StopReason {
     PlantStopped(String),
     /// Sim-only work around the physics step failed (e.g. writing a recorded frame).
     PlantFailed(String),
+    /// The oscillators diverged (or became non-finite): the generator reset them, and every
+    /// robot was put in its safe state; the text names the robot, the oscillator and the time.
+    OscillatorsDiverged(String),
+    /// The physics simulation became unstable (MuJoCo's "Nan, Inf or huge value" warning, after
+    /// which it resets its state); the text is MuJoCo's message.
+    SimulationUnstable(String),
 }
 
 impl StopReason {
-    /// True for a fault of the bus or the plant (the run did not end as planned).
+    /// True for a fault of the bus, the plant, the oscillators or the simulation (the run did
+    /// not end as planned).
     pub fn is_fault(&self) -> bool {
-        matches!(self, StopReason::BusFault(_) | StopReason::PlantFailed(_))
+        matches!(
+            self,
+            StopReason::BusFault(_)
+                | StopReason::PlantFailed(_)
+                | StopReason::OscillatorsDiverged(_)
+                | StopReason::SimulationUnstable(_)
+        )
     }
 }
 
 impl StopReason {
     /// Short name without the detail: `duration`, `stop requested`, `mode button`, `telemetry
-    /// failed`, `all robots safe`, `bus fault`, `plant stopped`, `plant failed`.
+    /// failed`, `all robots safe`, `bus fault`, `plant stopped`, `plant failed`, `oscillators
+    /// diverged`, `simulation unstable`.
     pub fn name(&self) -> &'static str {
         match self {
             StopReason::Duration => "duration",
@@ -58,6 +72,8 @@ impl StopReason {
             StopReason::BusFault(_) => "bus fault",
             StopReason::PlantStopped(_) => "plant stopped",
             StopReason::PlantFailed(_) => "plant failed",
+            StopReason::OscillatorsDiverged(_) => "oscillators diverged",
+            StopReason::SimulationUnstable(_) => "simulation unstable",
         }
     }
 }
@@ -73,6 +89,8 @@ impl std::fmt::Display for StopReason {
             StopReason::BusFault(e) => write!(f, "bus fault: {e}"),
             StopReason::PlantStopped(why) => f.write_str(why),
             StopReason::PlantFailed(e) => write!(f, "plant failed: {e}"),
+            StopReason::OscillatorsDiverged(e) => write!(f, "oscillators diverged: {e}"),
+            StopReason::SimulationUnstable(e) => write!(f, "simulation unstable: {e}"),
         }
     }
 }
@@ -178,6 +196,18 @@ impl HardwareSummary {
     }
 }
 
+/// What the oscillators' guard and the generator repaired during a run (see
+/// [`crate::generator::FaultReport`]). Any oscillator reset ends the run as
+/// [`StopReason::OscillatorsDiverged`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize)]
+pub struct CpgCounters {
+    /// Robots whose oscillators were reset onto their limit cycle (a state non-finite or beyond
+    /// the divergence bound).
+    pub oscillator_resets: u64,
+    /// Ticks on which some robot held its last finite targets (a non-finite observer output).
+    pub output_holds: u64,
+}
+
 /// What a run did.
 #[derive(Debug, Clone, PartialEq)]
 pub struct RunSummary {
@@ -191,10 +221,13 @@ pub struct RunSummary {
     pub wall_time_s: f64,
     /// Why the run ended.
     pub stop: StopReason,
-    /// Tick of the first bus (or plant) fault.
+    /// Tick of the first fault: the bus, the plant, the oscillators or the simulation.
     pub fault_tick: Option<u64>,
-    /// Tick in which the safe state was commanded after that fault.
+    /// Tick in which the last robot still running was put in its safe state after that fault
+    /// or after falls (`None`: the run ended otherwise, and the shutdown policy ran).
     pub safe_state_tick: Option<u64>,
+    /// What the oscillators' guard and the generator repaired.
+    pub cpg: CpgCounters,
     /// Safe states commanded (after a fall, a fault, or at shutdown) that the plant did not
     /// confirm. Empty when every robot reached its configured state.
     pub safe_state_failures: Vec<SafeStateFailure>,
@@ -251,7 +284,12 @@ impl RunSummary {
             return format!("fall at {:.2} s: straight to the safe state (safety.on_fall), no sit", self.tick_s(k));
         }
         if let Some(k) = self.fault_tick {
-            return format!("bus fault at {:.2} s: straight to the safe state, no sit", self.tick_s(k));
+            let what = match &self.stop {
+                StopReason::OscillatorsDiverged(_) => "oscillator fault",
+                StopReason::SimulationUnstable(_) => "simulation fault",
+                _ => "bus fault",
+            };
+            return format!("{what} at {:.2} s: straight to the safe state, no sit", self.tick_s(k));
         }
         let s = &h.sequence;
         let Some(k0) = s.stop_tick else {
@@ -296,6 +334,7 @@ impl std::fmt::Display for RunSummary {
         writeln!(f, "imu {}", self.imu.name())?;
         writeln!(f, "fault_tick {}", opt(self.fault_tick))?;
         writeln!(f, "safe_state_tick {}", opt(self.safe_state_tick))?;
+        writeln!(f, "cpg oscillator_resets {} output_holds {}", self.cpg.oscillator_resets, self.cpg.output_holds)?;
         for s in &self.safe_state_failures {
             writeln!(f, "safe_state_failed robot {} tick {} after {}: {}", s.robot, s.tick, s.reason.name(), s.error)?;
         }

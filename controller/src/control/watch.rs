@@ -12,6 +12,10 @@
 //!   `coupling.strength` (the strength of every edge between robots; blended; the topology,
 //!   unit and start time must stay).
 //!
+//! An edit of `oscillator.alpha` or ω₀ is checked by the generator's build-time step check
+//! ([`crate::generator::StepCheck`]) and refused with its message when the oscillators' RK4
+//! sub-step could no longer follow them.
+//!
 //! Scale, offset, ω₀ and the coupling strength are blended from their present values to the new
 //! ones with a smoothstep over `startup.gait_fade_s` of the new config (at least
 //! [`MIN_BLEND_S`]). The safety limits apply at the tick boundary where the update is taken
@@ -52,6 +56,15 @@ pub enum WatchError {
     /// The CPG config does not load or validate.
     #[error(transparent)]
     Cpg(#[from] CpgConfigError),
+    /// The edited oscillator parameters fail the generator's build-time step check (the
+    /// integration would diverge); the message is that check's.
+    #[error("{path}: {message}")]
+    Oscillator {
+        /// The CPG config file.
+        path: PathBuf,
+        /// The step check's message.
+        message: String,
+    },
     /// A key that cannot change while running was edited.
     #[error("{path}: `{key}`: cannot change while running ({reason}); restart to apply it")]
     NotLive {
@@ -113,6 +126,9 @@ pub struct WatchBase {
     pub channels: Vec<String>,
     /// The running style's name.
     pub style: String,
+    /// The generator's build-time step check, which an edit of `oscillator.alpha` or of the
+    /// running style's ω₀ must pass too.
+    pub step: crate::generator::StepCheck,
 }
 
 fn stamp(p: &Path) -> Option<(SystemTime, u64)> {
@@ -179,7 +195,11 @@ impl WatchBase {
             None => CpgConfig::default(),
         };
         self.not_live_control(&c)?;
-        self.not_live_cpg(&cpg, cpath.as_deref().unwrap_or(Path::new("<built-in>")))?;
+        let path = cpath.as_deref().unwrap_or(Path::new("<built-in>"));
+        self.not_live_cpg(&cpg, path)?;
+        self.step
+            .check(&cpg.oscillator, &self.style)
+            .map_err(|e| WatchError::Oscillator { path: path.into(), message: e.to_string() })?;
         self.resolve(&c, &cpg, changed)
     }
 

@@ -6,21 +6,53 @@
 //! buffers are allocated in [`Network::new`]; [`Network::step`] allocates nothing.
 //!
 //! Safety: after every sub-step the states are checked. A robot whose state is non-finite or
-//! beyond 10³× the limit-cycle amplitude is reset to its safe state (every unit at the upward
-//! zero crossing of its limit cycle, in phase) and a [`Fault`] is recorded.
+//! outside the divergence bound is reset to its safe state (every unit at the upward zero
+//! crossing of its limit cycle, in phase) and a [`Fault`] is recorded. The bound is a radius in
+//! the normalised plane `(y, ẏ/ω₀)` ([`Network::set_divergence_bound`]; the generator sets
+//! [`DIVERGENCE_FACTOR`] × the limit cycle's largest radius): a van der Pol unit off its cycle
+//! only returns towards it, and its bounded coupling inputs cannot carry it far beyond, so a
+//! state out there is the integration diverging (e.g. an RK4 sub-step too long for the
+//! oscillators' rates), not a kick. Without a bound set, `10³ · 2√k` applies to `|y|` and
+//! `|ẏ|/ω₀`.
 
 use super::coupling::CouplingGraph;
 use super::oscillator::{VdpParams, VdpState};
+
+/// How far beyond its limit cycle an oscillator may be before it counts as diverging: the bound
+/// the generator sets is this times the cycle's largest radius in the normalised plane
+/// `(y, ẏ/ω₀)` (a kick of the state to 6× the amplitude still returns without a fault).
+pub const DIVERGENCE_FACTOR: f64 = 10.0;
 
 /// Something the network detected and repaired.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Fault {
     /// Robot that was reset.
     pub robot: usize,
+    /// The first unit of that robot found non-finite or out of bounds.
+    pub unit: usize,
     /// Network time at detection, seconds.
     pub time_s: f64,
     /// True if a state was NaN/∞, false if it was only out of bounds.
     pub non_finite: bool,
+    /// That unit's radius in the normalised plane `(y, ẏ/ω₀)` (dimensionless; NaN or ∞ for a
+    /// non-finite state).
+    pub radius: f64,
+    /// The bound it crossed, same units (see [`Network::divergence_bound`]).
+    pub bound: f64,
+}
+
+impl std::fmt::Display for Fault {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        if self.non_finite {
+            write!(f, "robot {} oscillator {} became non-finite at t = {:.3} s", self.robot, self.unit, self.time_s)
+        } else {
+            write!(
+                f,
+                "robot {} oscillator {} diverged at t = {:.3} s: radius {:.4e} in the plane (y, ẏ/ω₀), beyond the bound {:.3}",
+                self.robot, self.unit, self.time_s, self.radius, self.bound
+            )
+        }
+    }
 }
 
 /// The oscillator network of one or more robots.
@@ -42,6 +74,8 @@ pub struct Network {
     k4: Vec<VdpState>,
     tmp: Vec<VdpState>,
     max_step_s: f64,
+    /// Divergence bound: a radius in the plane (y, ẏ/ω₀); `None`: the legacy per-axis bound.
+    bound: Option<f64>,
     time_s: f64,
     faults: u64,
     last_fault: Option<Fault>,
@@ -130,6 +164,7 @@ impl Network {
             k4: z.clone(),
             tmp: z,
             max_step_s: if max_step_s.is_finite() && max_step_s > 0.0 { max_step_s } else { 0.004 },
+            bound: None,
             time_s: 0.0,
             faults: 0,
             last_fault: None,
@@ -269,6 +304,22 @@ impl Network {
             self.external_gain = x * x * (3.0 - 2.0 * x);
         }
     }
+    /// Sets the divergence bound: a radius in the normalised plane `(y, ẏ/ω₀)` (dimensionless)
+    /// beyond which a unit counts as diverging (see the module docs). A non-finite or
+    /// non-positive value is ignored and returns false.
+    pub fn set_divergence_bound(&mut self, radius: f64) -> bool {
+        if !(radius.is_finite() && radius > 0.0) {
+            return false;
+        }
+        self.bound = Some(radius);
+        true
+    }
+
+    /// The divergence bound in the plane `(y, ẏ/ω₀)`, if one is set.
+    pub fn divergence_bound(&self) -> Option<f64> {
+        self.bound
+    }
+
     /// Faults detected so far.
     pub fn fault_count(&self) -> u64 {
         self.faults
@@ -314,23 +365,30 @@ impl Network {
     fn guard(&mut self) -> usize {
         let mut resets = 0;
         for r in 0..self.robots {
-            let mut non_finite = false;
-            let mut out = false;
+            let mut first: Option<(usize, bool, f64, f64)> = None;
             for j in 0..self.units {
                 let i = r * self.units + j;
                 let s = self.state[i];
                 let p = self.params[i];
-                let lim = 1e3 * 2.0 * p.k.sqrt();
+                let radius = (s.y * s.y + (s.v / p.omega0) * (s.v / p.omega0)).sqrt();
+                let (out, bound) = match self.bound {
+                    Some(b) => (radius > b, b),
+                    None => {
+                        let lim = 1e3 * 2.0 * p.k.sqrt();
+                        (s.y.abs() > lim || s.v.abs() > lim * p.omega0, lim)
+                    }
+                };
                 if !s.is_finite() {
-                    non_finite = true;
-                } else if s.y.abs() > lim || s.v.abs() > lim * p.omega0 {
-                    out = true;
+                    first = Some((j, true, radius, bound));
+                    break;
+                } else if out && first.is_none() {
+                    first = Some((j, false, radius, bound));
                 }
             }
-            if non_finite || out {
+            if let Some((unit, non_finite, radius, bound)) = first {
                 self.reset_robot(r);
                 self.faults += 1;
-                self.last_fault = Some(Fault { robot: r, time_s: self.time_s, non_finite });
+                self.last_fault = Some(Fault { robot: r, unit, time_s: self.time_s, non_finite, radius, bound });
                 resets += 1;
             }
         }
@@ -489,5 +547,34 @@ mod tests {
         net.step(f64::NAN);
         net.step(-1.0);
         assert_eq!(before, net.state(0, 0));
+    }
+
+    #[test]
+    fn a_diverging_integration_is_caught_at_the_bound_and_a_kick_is_not() {
+        let c = LimitCycle::measure(p(), 100).unwrap();
+        let r_cycle = c.states.iter().map(|s| (s.y * s.y + (s.v / p().omega0).powi(2)).sqrt()).fold(0.0, f64::max);
+        let bound = DIVERGENCE_FACTOR * r_cycle;
+        // α = 400 1/s over 3 units with 4 ms sub-steps: z·h ≈ 4.8, beyond RK4's stability limit.
+        let mut net = Network::new(1, 3, p(), 400.0, &CouplingGraph::none(), 0.004, c.states[0]);
+        assert!(net.set_divergence_bound(bound) && !net.set_divergence_bound(f64::NAN));
+        net.set_state(0, 1, c.states[30]);
+        let mut ticks = 0;
+        while net.fault_count() == 0 && ticks < 100 {
+            net.step(0.008);
+            ticks += 1;
+        }
+        let f = net.last_fault().expect("the divergence is detected");
+        assert!(!f.non_finite, "caught while still finite: {f:?}");
+        assert!(f.radius > bound && f.bound == bound && f.radius < 1e6 * bound, "{f:?}");
+        assert!(ticks < 20, "caught within {ticks} ticks");
+        assert!(f.to_string().contains("diverged") && f.to_string().contains("robot 0"), "{f}");
+        // The same kick as the generator's test (6× the amplitude) on a stable network: no fault.
+        let mut ok = Network::new(1, 3, p(), 2.0, &CouplingGraph::none(), 0.004, c.states[0]);
+        ok.set_divergence_bound(bound);
+        ok.set_state(0, 0, VdpState { y: 6.0, v: -60.0 });
+        for _ in 0..2000 {
+            ok.step(0.008);
+        }
+        assert_eq!(ok.fault_count(), 0);
     }
 }

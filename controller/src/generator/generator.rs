@@ -14,16 +14,17 @@
 //! 51-channel 2-style model with per-style delays: phase observer 47 ms, kernel ridge 64 ms,
 //! ε-SVR 0.54 s for its 306 regressors; the SVR cost grows linearly with styles × channels).
 //!
-//! [`Generator::tick`] allocates nothing and never returns NaN/∞: a non-finite or exploding
-//! oscillator state resets that robot's units onto the limit cycle (a [`Fault`]), and a
-//! non-finite joint target makes the robot hold its last finite targets (counted in
-//! [`FaultReport::output_holds`]).
+//! [`Generator::tick`] allocates nothing and never returns NaN/∞: a non-finite oscillator state,
+//! or one beyond [`crate::cpg::network::DIVERGENCE_FACTOR`] × the limit cycle's radius (a
+//! diverging integration), resets that robot's units onto the limit cycle (a [`Fault`], which
+//! the control loop treats as a fault of the run), and a non-finite joint target makes the robot
+//! hold its last finite targets (counted in [`FaultReport::output_holds`]).
 
 use std::path::Path;
 
 use crate::config::cpg::{CpgConfig, ObserverKind};
 use crate::cpg::coupling::{stability_warnings, CouplingGraph, StabilityWarning};
-use crate::cpg::network::{Fault, Network};
+use crate::cpg::network::{Fault, Network, DIVERGENCE_FACTOR};
 use crate::cpg::oscillator::{calibrate_omega0, LimitCycle, OscillatorError, VdpParams, VdpState};
 use crate::observer::phase::PhaseObserver;
 use crate::observer::svr::{RbfObserver, RbfTrainer, TrainError};
@@ -94,6 +95,33 @@ fn check_step(
         )));
     }
     Ok(())
+}
+
+/// What the build-time step check of a generator needs, to check a live edit of the oscillator
+/// parameters (`--watch`) the same way: λ/ω₀, each style's ω₀ (rad/s) and the units per robot.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StepCheck {
+    /// λ/ω₀ (dimensionless; λ is scaled with every style's ω₀).
+    pub mu: f64,
+    /// ω₀ of each style, rad/s, model order.
+    pub omega_style: Vec<f64>,
+    /// Style names, model order.
+    pub styles: Vec<String>,
+    /// Oscillator units per robot.
+    pub units: usize,
+}
+
+impl StepCheck {
+    /// Checks the oscillator settings `o` (its `alpha`, `k`, `max_step_s`; λ/ω₀ stays the
+    /// generator's) with `style`'s ω₀ replaced by `o.omega0_rad_s[style]` if it sets one:
+    /// the build-time check and its message.
+    pub fn check(&self, o: &crate::config::cpg::OscillatorConfig, style: &str) -> Result<(), GeneratorError> {
+        let mut w = self.omega_style.clone();
+        if let (Some(i), Some(&v)) = (self.styles.iter().position(|s| s == style), o.omega0_rad_s.get(style)) {
+            w[i] = v;
+        }
+        check_step(o, self.mu, &w, self.units)
+    }
 }
 
 /// The generator.
@@ -196,7 +224,10 @@ impl Generator {
             )?),
         };
         let n = model.n_sources();
-        let net = Network::new(robots, n, params, o.alpha, graph, o.max_step_s, cycle.states[0]);
+        let mut net = Network::new(robots, n, params, o.alpha, graph, o.max_step_s, cycle.states[0]);
+        // The cycle's shape in the plane (y, ẏ/ω₀) is the same for every style and blend.
+        let r_cycle = cycle.states.iter().map(|s| s.y.hypot(s.v / params.omega0)).fold(0.0, f64::max);
+        net.set_divergence_bound(DIVERGENCE_FACTOR * r_cycle.max(cycle.amplitude));
         let synth = Synthesis::from_model(model);
         let sets = targets.delay_sets();
         let c = model.channels.len();
@@ -312,6 +343,16 @@ impl Generator {
     /// Time phase (cycles, `[0, 1)`) of unit `unit` of a robot, from the limit cycle's table.
     pub fn phase(&self, robot: usize, unit: usize) -> f64 {
         self.observers[robot].phase_of(self.net.state(robot, unit), self.omega0(robot))
+    }
+
+    /// The build-time step check with this generator's λ/ω₀, styles and units, for live edits.
+    pub fn step_check(&self) -> StepCheck {
+        StepCheck {
+            mu: self.mu,
+            omega_style: self.omega_style.clone(),
+            styles: self.style_names.clone(),
+            units: self.net.units(),
+        }
     }
 
     /// Faults since construction.

@@ -10,7 +10,7 @@ pub mod generator;
 pub mod morph;
 pub mod synthesis;
 
-pub use generator::{train_observers, FaultReport, Generator, GeneratorError};
+pub use generator::{train_observers, FaultReport, Generator, GeneratorError, StepCheck};
 pub use morph::{Morph, MorphError};
 pub use synthesis::Synthesis;
 

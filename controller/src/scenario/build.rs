@@ -264,6 +264,7 @@ pub fn watch_base(
         joints: joints.to_vec(),
         channels: g.channels().to_vec(),
         style,
+        step: g.step_check(),
     })
 }
 

@@ -360,22 +360,26 @@ impl Runner<'_> {
         if let Some(t) = tel.as_mut() {
             l = l.with_telemetry(t)?;
         }
-        match (watch.as_mut(), monitor.as_ref()) {
-            (Some(w), Some(m)) => {
-                let dt = cfg.control_dt();
-                loop {
-                    let k = l.ticks();
-                    let stopped = l.step()?.is_some();
-                    if l.ticks() > k {
-                        let m = m.borrow();
-                        w.observe(k as f64 * dt, l.generator(), |r| l.is_running(r), SceneMonitor::positions(&m));
-                    }
-                    if stopped {
-                        break;
-                    }
-                }
+        // MuJoCo's instability warning (it then resets the state) ends the run as a fault.
+        let unstable_before = synergait_sim::mujoco_log::instabilities();
+        let dt = cfg.control_dt();
+        loop {
+            let k = l.ticks();
+            let stopped = l.step()?.is_some();
+            if synergait_sim::mujoco_log::instabilities() > unstable_before {
+                let text = synergait_sim::mujoco_log::last_instability();
+                l.end_with_fault(control::StopReason::SimulationUnstable(format!(
+                    "{text} (MuJoCo reset the simulation's state; the run ended)"
+                )));
+                break;
             }
-            _ => l.run_to_end()?,
+            if let (Some(w), Some(m), true) = (watch.as_mut(), monitor.as_ref(), l.ticks() > k) {
+                let m = m.borrow();
+                w.observe(k as f64 * dt, l.generator(), |r| l.is_running(r), SceneMonitor::positions(&m));
+            }
+            if stopped {
+                break;
+            }
         }
         let summary = l.finish()?;
         // The hooks that can fail are the outputs: the recorder, else the viewer.

@@ -574,6 +574,7 @@ impl Twin {
             stop,
             fault_tick: None,
             safe_state_tick: None,
+            cpg: Default::default(),
             safe_state_failures: Vec::new(),
             robots: vec![robot],
             paced: self.timing.is_some(),
