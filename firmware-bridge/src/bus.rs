@@ -46,6 +46,9 @@ pub enum BusError {
         /// The safe state entered.
         mode: crate::fault::BusMode,
     },
+    /// The port could not be opened: nothing was sent, so nothing was powered or moved.
+    #[error("{0}")]
+    NotOpened(String),
     /// The whole bus is gone (port closed or unplugged, no servo answers).
     #[error("bus lost: {0}; the robot was put in its safe state where still possible")]
     BusLost(String),

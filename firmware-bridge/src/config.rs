@@ -378,6 +378,11 @@ impl RobotConfig {
         Ok(cfg)
     }
 
+    /// The message for a control period the bus watchdog would trip on, if it is one.
+    pub fn watchdog_problem(&self, period_s: f64) -> Option<String> {
+        watchdog_problem(period_s, self.bus.bus_watchdog_s)
+    }
+
     fn invalid(&self, field: impl Into<String>, message: impl Into<String>) -> ConfigError {
         ConfigError::Invalid { path: self.source.clone(), field: field.into(), message: message.into() }
     }
@@ -395,6 +400,9 @@ impl RobotConfig {
         }
         if !(0.0..=2.54).contains(&self.bus.bus_watchdog_s) {
             return Err(self.invalid("bus.bus_watchdog_s", "must be within 0..=2.54 s (127 × 20 ms)"));
+        }
+        if let Some(m) = watchdog_problem(self.bus.control_period_s, self.bus.bus_watchdog_s) {
+            return Err(self.invalid("bus.control_period_s", m));
         }
         if !(self.bus.ramp_time_s >= 0.0 && self.bus.ramp_time_s.is_finite()) {
             return Err(self.invalid("bus.ramp_time_s", "must be ≥ 0 s"));
@@ -450,7 +458,10 @@ impl RobotConfig {
                 );
             }
             if j.direction != 1.0 && j.direction != -1.0 {
-                return Err(self.invalid(format!("joint[{i}].direction"), "must be 1 or -1"));
+                return Err(self.invalid(
+                    format!("joint[{i}].direction"),
+                    format!("{} (joint '{}'): expected 1 or -1 (the sign of the servo angle)", j.direction, j.name),
+                ));
             }
             if !(j.min.is_finite() && j.max.is_finite() && j.min < j.max) {
                 return Err(self.invalid(format!("joint[{i}].min"), "limits must be finite with min < max (radians)"));
@@ -604,6 +615,25 @@ impl JointConfig {
     }
 }
 
+/// Why a control period of `period_s` s does not fit a Bus Watchdog of `watchdog_s` s (0: off):
+/// a servo stops (torque off until the watchdog is cleared) when no instruction reaches it within
+/// the watchdog time, so every cycle must come at most half of it apart (one lost or late cycle
+/// must not trip it). `None` when it fits.
+pub fn watchdog_problem(period_s: f64, watchdog_s: f64) -> Option<String> {
+    if watchdog_s <= 0.0 || 2.0 * period_s <= watchdog_s {
+        return None;
+    }
+    Some(format!(
+        "a control period of {period_s} s ({:.2} Hz) is too slow for the servos' Bus Watchdog of {watchdog_s} s \
+         (bus.bus_watchdog_s): they stop when no instruction arrives in time, so two cycles must fit in it; \
+         expected a control rate of at least {:.2} Hz (a period of at most {:.4} s, e.g. --rate or rates.control_hz), \
+         or a longer bus.bus_watchdog_s (up to 2.54 s; 0 turns it off)",
+        1.0 / period_s,
+        2.0 / watchdog_s,
+        watchdog_s / 2.0
+    ))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -636,6 +666,33 @@ model = "XM430-W350"
         let bad = MINI.replace("model = \"XM430-W350\"", "model = \"MX-28\"");
         let e = RobotConfig::parse(&bad, "mini.toml").unwrap_err().to_string();
         assert!(e.contains("mini.toml") && e.contains("model"), "{e}");
+    }
+
+    #[test]
+    fn a_direction_other_than_plus_or_minus_one_is_refused_with_its_value() {
+        for v in ["0.5", "2.0", "0.0", "-1.5"] {
+            let bad = MINI.replace("model = \"XM430-W350\"", &format!("model = \"XM430-W350\"\ndirection = {v}"));
+            let e = RobotConfig::parse(&bad, "mini.toml").unwrap_err().to_string();
+            let shown = v.parse::<f64>().unwrap().to_string();
+            assert!(
+                e.contains("mini.toml") && e.contains("joint[0].direction") && e.contains(&shown) && e.contains("expected 1 or -1"),
+                "{v}: {e}"
+            );
+        }
+        let ok = MINI.replace("model = \"XM430-W350\"", "model = \"XM430-W350\"\ndirection = -1");
+        assert_eq!(RobotConfig::parse(&ok, "mini.toml").unwrap().joint[0].direction, -1.0);
+    }
+
+    #[test]
+    fn a_control_period_the_bus_watchdog_would_trip_on_is_refused_with_both_figures() {
+        let slow = MINI.replace("port = \"/dev/null\"", "port = \"/dev/null\"\ncontrol_period_s = 0.06\nbus_watchdog_s = 0.1");
+        let e = RobotConfig::parse(&slow, "mini.toml").unwrap_err().to_string();
+        assert!(e.contains("0.06 s") && e.contains("Bus Watchdog of 0.1 s") && e.contains("at least 20.00 Hz"), "{e}");
+        let fits = slow.replace("control_period_s = 0.06", "control_period_s = 0.05");
+        let c = RobotConfig::parse(&fits, "mini.toml").unwrap();
+        assert!(c.watchdog_problem(0.05).is_none() && c.watchdog_problem(0.051).is_some());
+        let off = slow.replace("bus_watchdog_s = 0.1", "bus_watchdog_s = 0.0");
+        RobotConfig::parse(&off, "mini.toml").expect("watchdog off: any period");
     }
 
     #[test]

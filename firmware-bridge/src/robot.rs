@@ -91,7 +91,8 @@ impl RobotBackendConfig {
     }
 
     /// Set the control period, seconds (e.g. to the control loop's rate; the ramp is counted in
-    /// cycles of it). Refused unless finite and positive.
+    /// cycles of it). Refused unless finite and positive, and on Dynamixel unless two periods fit
+    /// in the servos' Bus Watchdog (`bus.bus_watchdog_s`; see [`crate::config::watchdog_problem`]).
     pub fn set_control_period_s(&mut self, period_s: f64) -> Result<(), ConfigError> {
         if !(period_s > 0.0 && period_s.is_finite()) {
             let field = match self {
@@ -103,6 +104,15 @@ impl RobotBackendConfig {
                 field: field.into(),
                 message: format!("must be a positive number of seconds, got {period_s}"),
             });
+        }
+        if let Self::Dynamixel(c) = self {
+            if let Some(m) = c.watchdog_problem(period_s) {
+                return Err(ConfigError::Invalid {
+                    path: c.source.clone(),
+                    field: "bus.bus_watchdog_s".into(),
+                    message: m,
+                });
+            }
         }
         match self {
             Self::Dynamixel(c) => c.bus.control_period_s = period_s,
@@ -302,5 +312,29 @@ mod tests {
         assert_eq!(c.control_period_s(), 0.004);
         let e = c.set_control_period_s(f64::NAN).unwrap_err().to_string();
         assert!(e.contains("can.control_period_s") && e.contains("mit-can-example.toml"), "{e}");
+    }
+
+    #[test]
+    fn a_period_the_bus_watchdog_would_trip_on_is_refused() {
+        let mut d = RobotBackendConfig::load(shipped("op3-dynamixel.toml")).unwrap();
+        d.set_control_period_s(0.05).expect("two 50 ms cycles fit the shipped 100 ms watchdog");
+        let e = d.set_control_period_s(0.2).unwrap_err().to_string();
+        assert!(
+            e.contains("op3-dynamixel.toml")
+                && e.contains("bus.bus_watchdog_s")
+                && e.contains("0.2 s (5.00 Hz)")
+                && e.contains("0.1 s")
+                && e.contains("at least 20.00 Hz"),
+            "{e}"
+        );
+        assert_eq!(d.control_period_s(), 0.05, "kept");
+    }
+
+    #[test]
+    fn a_can_direction_other_than_plus_or_minus_one_is_refused_with_its_value() {
+        let text = std::fs::read_to_string(shipped("mit-can-example.toml")).unwrap();
+        let bad = text.replacen("direction = -1", "direction = 0.5", 1);
+        let e = RobotBackendConfig::parse(&bad, "can.toml").unwrap_err().to_string();
+        assert!(e.contains("can.toml") && e.contains("].direction") && e.contains("0.5") && e.contains("expected 1 or -1"), "{e}");
     }
 }

@@ -33,7 +33,7 @@ fn lost(e: XferError) -> BusError {
 
 /// Open a raw Protocol 2.0 bus (4 KiB buffers).
 pub fn open_raw(port: &str, baud: u32) -> Result<Link, BusError> {
-    Link::open(port, baud).map_err(|e| BusError::BusLost(format!("cannot open {port} at {baud} baud: {e}")))
+    Link::open(port, baud).map_err(|e| BusError::NotOpened(format!("cannot open {port} at {baud} baud: {e}")))
 }
 
 /// Serial ports the OS lists (USB-serial adapters and ACM devices), for error hints.
@@ -63,6 +63,11 @@ fn ping_window(after: u8, baud: u32) -> Duration {
 }
 
 fn broadcast_scan_once(bus: &mut Link, baud: u32) -> Result<Vec<DeviceInfo>, BusError> {
+    broadcast_scan_counted(bus, baud, &mut 0)
+}
+
+/// One broadcast ping; replies that arrive corrupt (bad CRC, malformed) are added to `corrupt`.
+fn broadcast_scan_counted(bus: &mut Link, baud: u32, corrupt: &mut u32) -> Result<Vec<DeviceInfo>, BusError> {
     bus.send(BROADCAST_ID, inst::PING, 0, |_| ()).map_err(lost)?;
     let mut deadline = Instant::now() + ping_window(0, baud);
     let mut found: Vec<DeviceInfo> = Vec::new();
@@ -78,12 +83,68 @@ fn broadcast_scan_once(bus: &mut Link, baud: u32) -> Result<Vec<DeviceInfo>, Bus
             Ok(_) => continue,
             Err(XferError::Timeout) => break,
             Err(XferError::Transport(e)) => return Err(BusError::BusLost(format!("serial port failed: {e}"))),
+            Err(XferError::Corrupt) => *corrupt += 1,
             Err(_) => continue,
         }
     }
     found.sort_by_key(|d| d.id);
     Ok(found)
 }
+
+/// Pings of one expected ID that the broadcast did not find, tried at most this often by
+/// [`scan_expecting`].
+pub const SCAN_PING_ATTEMPTS: u32 = 12;
+
+/// What [`scan_expecting`] found.
+#[derive(Debug, Clone, PartialEq, Eq, Default)]
+pub struct ScanReport {
+    /// Every device that answered (the broadcast or a retried ping), sorted by ID.
+    pub devices: Vec<DeviceInfo>,
+    /// Expected IDs the broadcast missed that answered a retried ping: (ID, pings it took).
+    pub recovered: Vec<(u8, u32)>,
+    /// Pings to expected IDs that got no reply.
+    pub missed: u32,
+    /// Replies that arrived corrupt (bad CRC, malformed), broadcast or retried.
+    pub corrupt: u32,
+}
+
+/// A broadcast ping (twice, merged), then, for every ID of `expect` that did not answer, a
+/// unicast ping tried up to [`SCAN_PING_ATTEMPTS`] times; counts the missed and corrupt replies.
+pub fn scan_expecting(bus: &mut Link, baud: u32, expect: &[u8]) -> Result<ScanReport, BusError> {
+    let mut r = ScanReport::default();
+    let mut found = broadcast_scan_counted(bus, baud, &mut r.corrupt)?;
+    for d in broadcast_scan_counted(bus, baud, &mut r.corrupt)? {
+        if !found.iter().any(|f| f.id == d.id) {
+            found.push(d);
+        }
+    }
+    let t = Duration::from_millis(30);
+    let mut out = [0u8; 8];
+    for &id in expect {
+        if found.iter().any(|d| d.id == id) {
+            continue;
+        }
+        for attempt in 1..=SCAN_PING_ATTEMPTS {
+            match fsr::transact(bus, id, inst::PING, &[], t, &mut out) {
+                Ok((_, 3)) => {
+                    found.push(DeviceInfo { id, model: u16::from_le_bytes([out[0], out[1]]), firmware: out[2] });
+                    r.recovered.push((id, attempt));
+                    break;
+                }
+                Ok(_) | Err(XferError::Corrupt) => r.corrupt += 1,
+                Err(XferError::Timeout | XferError::Motor(_)) => r.missed += 1,
+                Err(e) => return Err(lost(e)),
+            }
+        }
+    }
+    found.sort_by_key(|d| d.id);
+    r.devices = found;
+    Ok(r)
+}
+
+/// Tries of the ping to the OpenCR before the servos' power is switched on (a lost reply must
+/// not leave the servos unpowered).
+pub const BOARD_PING_ATTEMPTS: u32 = 6;
 
 /// What [`ensure_servo_power`] found.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -102,7 +163,7 @@ pub enum ServoPower {
 pub fn ensure_servo_power(bus: &mut Link, id: u8) -> Result<ServoPower, BusError> {
     let mut out = [0u8; 8];
     let t = Duration::from_millis(30);
-    match fsr::transact(bus, id, inst::PING, &[], t, &mut out) {
+    match fsr::transact_retry(bus, id, inst::PING, &[], t, &mut out, BOARD_PING_ATTEMPTS) {
         Ok((_, 3)) if u16::from_le_bytes([out[0], out[1]]) == opencr::MODEL_NUMBER => {}
         Ok(_) | Err(XferError::Timeout | XferError::Corrupt | XferError::Motor(_)) => return Ok(ServoPower::NoBoard),
         Err(e) => return Err(lost(e)),

@@ -4,7 +4,7 @@
 
 use std::path::PathBuf;
 
-use anyhow::{bail, Context};
+use anyhow::bail;
 use firmware_bridge::dynamixel::budget;
 use firmware_bridge::tools::{self, DEFAULT_BAUD, DEFAULT_PORT};
 use firmware_bridge::RobotConfig;
@@ -42,15 +42,25 @@ pub struct LinkArgs {
 #[derive(Debug, clap::Subcommand)]
 pub enum BusCommand {
     /// Broadcast ping: list every servo's ID, model number and firmware version, and the OP3's
-    /// OpenCR (servo power, supply voltage, IMU) if it answers at ID 200.
+    /// OpenCR (servo power, supply voltage, IMU) if it answers at ID 200. Every expected ID the
+    /// broadcast missed is pinged again (up to 12 times); missed and corrupt replies are
+    /// reported, and the command fails when the servos found differ from the expected ones.
     Scan {
         /// The bus.
         #[command(flatten)]
         link: LinkArgs,
         /// Print one JSON array of the servos' {"id", "model", "firmware"} (the OpenCR is shown in
-        /// the text output only).
+        /// the text output only; the reply counts go to stderr).
         #[arg(long)]
         json: bool,
+        /// The servo IDs that must answer, e.g. `1-20` or `1,3,5-7`, or `any` to list what answers
+        /// without checking [default: the IDs of --robot].
+        #[arg(long, value_name = "IDS")]
+        expect: Option<String>,
+        /// Robot config whose joint IDs are expected when --expect is not given [default:
+        /// config/robots/op3-dynamixel.toml, if it exists].
+        #[arg(long, value_name = "TOML")]
+        robot: Option<PathBuf>,
     },
     /// Read one register; the size comes from the XM430 control table (the OpenCR's for ID 200)
     /// unless --len is given.
@@ -152,14 +162,60 @@ fn open(
     cfg: Option<&RobotConfig>,
 ) -> anyhow::Result<firmware_bridge::dynamixel::fast_sync_read::Link> {
     let (port, baud) = port_baud(args, cfg);
-    tools::open_raw(&port, baud).with_context(|| {
+    tools::open_raw(&port, baud).map_err(|e| {
         let ports = tools::list_ports();
-        if ports.is_empty() {
+        let hint = if ports.is_empty() {
             "no serial ports found: is the U2D2/OpenCR plugged in?".to_string()
         } else {
-            format!("serial ports found: {}", ports.join(", "))
-        }
+            format!("serial ports on this machine: {}", ports.join(", "))
+        };
+        anyhow::anyhow!("{e}; {hint}")
     })
+}
+
+/// Default robot config of `bus scan`'s expectation.
+const DEFAULT_ROBOT: &str = "config/robots/op3-dynamixel.toml";
+
+/// The servo IDs `bus scan` expects, and where they come from: `--expect` (`any`: none), else
+/// `--robot`'s joints, else the default robot config's if it exists.
+fn expected_ids(expect: Option<&str>, robot: Option<&std::path::Path>) -> anyhow::Result<Option<(Vec<u8>, String)>> {
+    if let Some(e) = expect {
+        if e.trim().eq_ignore_ascii_case("any") {
+            return Ok(None);
+        }
+        let ids = firmware_bridge::emulator::spec::parse_ids(e)
+            .map_err(|x| anyhow::anyhow!("{}; expected IDs such as 1-20 or 1,3,5-7, or any", x.to_string().replace("--ids", "--expect")))?;
+        return Ok(Some((ids, "--expect".into())));
+    }
+    let path = match robot {
+        Some(p) => p.to_path_buf(),
+        None if std::path::Path::new(DEFAULT_ROBOT).exists() => PathBuf::from(DEFAULT_ROBOT),
+        None => {
+            eprintln!(
+                "note: no {DEFAULT_ROBOT} here: listing what answers without checking it; pass --expect IDS or --robot FILE"
+            );
+            return Ok(None);
+        }
+    };
+    let cfg = RobotConfig::load(&path)?;
+    let mut ids: Vec<u8> = cfg.joint.iter().map(|j| j.id).collect();
+    ids.sort_unstable();
+    Ok(Some((ids, path.display().to_string())))
+}
+
+/// IDs as ranges: `1-7, 9, 11-20`.
+fn id_ranges(ids: &[u8]) -> String {
+    let mut parts: Vec<String> = Vec::new();
+    let mut i = 0;
+    while i < ids.len() {
+        let mut j = i;
+        while j + 1 < ids.len() && ids[j + 1] == ids[j] + 1 {
+            j += 1;
+        }
+        parts.push(if j > i { format!("{}-{}", ids[i], ids[j]) } else { ids[i].to_string() });
+        i = j + 1;
+    }
+    parts.join(", ")
 }
 
 /// Switch the servos' power on through an OpenCR at ID 200 unless `--no-power-on` (or the
@@ -193,16 +249,59 @@ fn item_size(id: u8, address: u16) -> u16 {
 /// Run `synergait bus`.
 pub fn run(bus: BusArgs) -> anyhow::Result<()> {
     match &bus.command {
-        BusCommand::Scan { link: args, json } => {
+        BusCommand::Scan { link: args, json, expect, robot } => {
+            let expected = expected_ids(expect.as_deref(), robot.as_deref())?;
             let mut link = open(args, None)?;
             let (port, baud) = port_baud(args, None);
             power_on(args, &mut link, None)?;
-            let found = tools::broadcast_scan(&mut link, baud)?;
+            let want: &[u8] = expected.as_ref().map_or(&[], |(ids, _)| ids);
+            let scan = tools::scan_expecting(&mut link, baud, want)?;
             let board = firmware_bridge::opencr::ID;
-            let servos: Vec<_> =
-                found.iter().filter(|d| !(d.id == board && d.model == firmware_bridge::opencr::MODEL_NUMBER)).collect();
+            let servos: Vec<_> = scan
+                .devices
+                .iter()
+                .filter(|d| !(d.id == board && d.model == firmware_bridge::opencr::MODEL_NUMBER))
+                .collect();
+            let recovered: Vec<String> =
+                scan.recovered.iter().map(|(id, n)| format!("{id} after {n} ping{}", if *n == 1 { "" } else { "s" })).collect();
+            let replies = format!(
+                "replies: {} missed, {} corrupt{}",
+                scan.missed,
+                scan.corrupt,
+                if recovered.is_empty() {
+                    String::new()
+                } else {
+                    format!("; found by a retried ping: {}", recovered.join(", "))
+                }
+            );
+            let mismatch = expected.as_ref().and_then(|(ids, from)| {
+                let got: Vec<u8> = servos.iter().map(|d| d.id).collect();
+                let missing: Vec<u8> = ids.iter().copied().filter(|i| !got.contains(i)).collect();
+                let extra: Vec<u8> = got.iter().copied().filter(|i| !ids.contains(i)).collect();
+                (!missing.is_empty() || !extra.is_empty()).then(|| {
+                    let mut m = format!("{port}: expected servos {} ({from}), ", id_ranges(ids));
+                    if !missing.is_empty() {
+                        m.push_str(&format!(
+                            "missing {} (each pinged {} more times)",
+                            id_ranges(&missing),
+                            tools::SCAN_PING_ATTEMPTS
+                        ));
+                    }
+                    if !extra.is_empty() {
+                        m.push_str(&format!("{}unexpected {}", if missing.is_empty() { "" } else { ", " }, id_ranges(&extra)));
+                    }
+                    m.push_str(&format!("; {replies}"));
+                    m
+                })
+            });
             if *json {
                 println!("{}", serde_json::to_string(&servos)?);
+                if scan.missed + scan.corrupt > 0 {
+                    eprintln!("{replies}");
+                }
+                if let Some(m) = mismatch {
+                    bail!("{m}");
+                }
                 return Ok(());
             }
             if servos.is_empty() {
@@ -213,6 +312,7 @@ pub fn run(bus: BusArgs) -> anyhow::Result<()> {
                     println!("{:>4}  {:>6}  {:>8}", d.id, d.model, d.firmware);
                 }
             }
+            println!("{replies}");
             if let Some(b) = tools::read_board(&mut link, board)? {
                 let r = b.reading;
                 let k = r.buttons;
@@ -236,6 +336,9 @@ pub fn run(bus: BusArgs) -> anyhow::Result<()> {
                     r.accel[1],
                     r.accel[2]
                 );
+            }
+            if let Some(m) = mismatch {
+                bail!("{m}");
             }
         }
         BusCommand::Read { link: args, id, address, len } => {

@@ -143,7 +143,10 @@ impl CanRobotConfig {
                 return Err(bad(format!("actuator[{i}].id"), "0 is not a valid actuator ID".into()));
             }
             if a.direction != 1.0 && a.direction != -1.0 {
-                return Err(bad(format!("actuator[{i}].direction"), "must be 1 or -1".into()));
+                return Err(bad(
+                    format!("actuator[{i}].direction"),
+                    format!("{} (actuator '{}'): expected 1 or -1 (the sign of the motor angle)", a.direction, a.name),
+                ));
             }
             if !(a.min.is_finite() && a.max.is_finite() && a.min < a.max) {
                 return Err(bad(format!("actuator[{i}].min"), "limits must be finite with min < max".into()));

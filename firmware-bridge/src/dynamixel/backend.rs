@@ -38,8 +38,12 @@ use super::control_table::{self as ct, addr};
 use super::fast_sync_read::{self as fsr, Link, ReadSlot, XferError};
 use super::protocol::{inst, status_error, BROADCAST_ID};
 
-/// Tries for transfers outside the control cycle (configuration, pings, fault handling).
+/// Tries for transfers outside the control cycle (configuration, fault handling).
 const RETRIES: u32 = 3;
+
+/// Tries for a ping (start-up, reboot): a lost reply costs one short timeout, and at start-up a
+/// servo that misses half of its replies must still be found (0.5¹² ≈ 2·10⁻⁴ per servo).
+pub const PING_ATTEMPTS: u32 = 12;
 
 /// First address of the per-cycle read block (Present Current).
 const READ_ADDR: u16 = addr::PRESENT_CURRENT;
@@ -110,8 +114,10 @@ impl DynamixelBus {
         Self::open_port(cfg, &port)
     }
 
-    /// Like [`Self::open`] but on an explicit port path (e.g. an emulator's pty).
-    pub fn open_port(cfg: RobotConfig, port: &str) -> Result<Self, BusError> {
+    /// Like [`Self::open`] but on an explicit port path (e.g. an emulator's pty); messages name
+    /// that port, not the config's `bus.port`.
+    pub fn open_port(mut cfg: RobotConfig, port: &str) -> Result<Self, BusError> {
+        cfg.bus.port = port.to_string();
         let n = cfg.joint.len();
         let read_len: u16 = if cfg.bus.read_temperature { 21 } else { 10 };
         let kind = if cfg.bus.fast_sync_read { ReadKind::FastSync } else { ReadKind::Sync };
@@ -151,7 +157,7 @@ impl DynamixelBus {
             }
         }
         let bus = Link::open(port, cfg.bus.baud)
-            .map_err(|e| BusError::BusLost(format!("cannot open {port} at {} baud: {e}", cfg.bus.baud)))?;
+            .map_err(|e| BusError::NotOpened(format!("cannot open {port} at {} baud: {e}", cfg.bus.baud)))?;
         let names = cfg.joint.iter().map(|j| j.name.clone()).collect();
         let slots = cfg.joint.iter().map(|j| ReadSlot::new(j.id)).collect();
         let nan = JointState { temperature_c: f64::NAN, effort_is_current: true, ..Default::default() };
@@ -293,11 +299,12 @@ impl DynamixelBus {
         }
     }
 
-    /// Ping one servo: (model, firmware), or None if it does not answer.
+    /// Ping one servo (up to [`PING_ATTEMPTS`] tries): (model, firmware), or None if it does not
+    /// answer.
     pub fn ping(&mut self, id: u8) -> Result<Option<DeviceInfo>, BusError> {
         let t = self.timeout(3);
         let mut out = [0u8; 8];
-        match fsr::transact_retry(&mut self.bus, id, inst::PING, &[], t, &mut out, RETRIES) {
+        match fsr::transact_retry(&mut self.bus, id, inst::PING, &[], t, &mut out, PING_ATTEMPTS) {
             Ok((_, n)) if n >= 3 => {
                 Ok(Some(DeviceInfo { id, model: u16::from_le_bytes([out[0], out[1]]), firmware: out[2] }))
             }
