@@ -371,6 +371,9 @@ impl RobotConfig {
     /// Parse and validate TOML text; `path` is only used in error messages.
     pub fn parse(text: &str, path: impl AsRef<Path>) -> Result<Self, ConfigError> {
         let path = path.as_ref();
+        if let Some((field, message)) = crate::toml_bounds::first_out_of_range(text) {
+            return Err(ConfigError::Invalid { path: path.into(), field, message });
+        }
         let mut cfg: RobotConfig =
             toml::from_str(text).map_err(|e| ConfigError::Parse { path: path.into(), message: e.to_string() })?;
         cfg.source = path.into();

@@ -17,6 +17,7 @@
 //! - [`fault`]: fault events, error-byte meanings, health counters, Ctrl-C handling.
 //! - [`opencr`]: the OP3's OpenCR board on the bus (control table, units, board → torso frame).
 //! - [`sensors`]: IMU, foot contact and base-state readings (no simulator needed).
+//! - [`toml_bounds`]: the finite, ±1e9 backstop every TOML config reader applies first.
 //! - [`tools`]: the operations behind `synergait bus …` (scan, read, write, torque, pose).
 //! - [`calibrate`]: zero offsets measured in a reference pose or imported from ROBOTIS'
 //!   `offset.yaml`, written into the robot config in place; the joint-direction check.
@@ -34,6 +35,7 @@ pub mod opencr;
 pub mod robot;
 pub mod sensors;
 pub mod supervise;
+pub mod toml_bounds;
 pub mod tools;
 
 pub use bus::{BusError, DeviceInfo, Discover, JointCommand, JointState, ServoBus};

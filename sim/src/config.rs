@@ -176,6 +176,9 @@ impl RobotConfig {
 
     /// Parses robot-config TOML `text` as if read from `path` (relative paths resolve from it).
     pub fn parse(text: &str, path: &Path) -> Result<Self> {
+        if let Some((key, reason)) = firmware_bridge::toml_bounds::first_out_of_range(text) {
+            return Err(field(path, key, reason));
+        }
         let f: RobotFile =
             toml::from_str(text).map_err(|source| SimError::Toml { path: path.to_path_buf(), source })?;
         let mjcf = resolve(path, &f.mjcf);
@@ -389,7 +392,8 @@ struct ObstacleFile {
     shape: String,
     radius: Option<f64>,
     height: Option<f64>,
-    size: Option<[f64; 3]>,
+    // A Vec, not [f64; 3]: serde would take the first three of a longer array silently.
+    size: Option<Vec<f64>>,
     x: f64,
     y: f64,
     #[serde(default)]
@@ -408,6 +412,9 @@ struct PlacementFile {
     yaw: f64,
     task: Option<toml::Value>,
 }
+
+/// Most robots a scene's `[grid]` places.
+pub const MAX_GRID_ROBOTS: usize = 64;
 
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -446,7 +453,15 @@ fn obstacle(path: &Path, k: usize, o: &ObstacleFile) -> Result<ObstacleConfig> {
                     return Err(field(path, key(n), "a box has `size = [sx, sy, sz]`, not `radius` or `height`"));
                 }
             }
-            let size = o.size.ok_or_else(|| field(path, key("size"), "a box needs `size = [sx, sy, sz]` (m)"))?;
+            let size =
+                o.size.as_deref().ok_or_else(|| field(path, key("size"), "a box needs `size = [sx, sy, sz]` (m)"))?;
+            let Ok(size) = <[f64; 3]>::try_from(size) else {
+                return Err(field(
+                    path,
+                    key("size"),
+                    format!("expected 3 edge lengths [sx, sy, sz], found {}", size.len()),
+                ));
+            };
             if let Some(v) = size.iter().find(|v| !size_ok(**v)) {
                 return Err(field(path, key("size"), format!("expected edge lengths in metres > 0, found {v}")));
             }
@@ -496,11 +511,15 @@ impl SceneConfig {
     pub fn load(path: impl AsRef<Path>) -> Result<Self> {
         let path = path.as_ref();
         let text = read(path)?;
+        if let Some((key, reason)) = firmware_bridge::toml_bounds::first_out_of_range(&text) {
+            return Err(field(path, key, reason));
+        }
         let f: SceneFile =
             toml::from_str(&text).map_err(|source| SimError::Toml { path: path.to_path_buf(), source })?;
         let mut robots = Vec::new();
         for (i, p) in f.robot.into_iter().enumerate() {
-            let robot = RobotConfig::load(resolve(path, &p.config))?;
+            let robot = RobotConfig::load(resolve(path, &p.config))
+                .map_err(|e| field(path, format!("robot[{i}].config"), e.to_string()))?;
             for (n, v) in [("x", p.x), ("y", p.y), ("yaw", p.yaw)] {
                 if !v.is_finite() {
                     return Err(field(path, format!("robot[{i}].{n}"), "must be finite"));
@@ -530,7 +549,15 @@ impl SceneConfig {
             if !(g.spacing.is_finite() && g.spacing > 0.0) {
                 return Err(field(path, "grid.spacing", "must be a positive number of metres"));
             }
-            let robot = RobotConfig::load(resolve(path, &g.config))?;
+            if !(1..=MAX_GRID_ROBOTS).contains(&g.count) {
+                return Err(field(
+                    path,
+                    "grid.count",
+                    format!("expected 1..={MAX_GRID_ROBOTS} robots, found {}", g.count),
+                ));
+            }
+            let robot =
+                RobotConfig::load(resolve(path, &g.config)).map_err(|e| field(path, "grid.config", e.to_string()))?;
             robots.extend(Self::grid(robot, g.count, g.spacing).robots);
         }
         if robots.is_empty() {

@@ -234,6 +234,9 @@ impl CpgConfig {
 
     /// Parse and validate TOML text; `path` is only used in error messages.
     pub fn from_toml_str(text: &str, path: &Path) -> Result<CpgConfig, CpgConfigError> {
+        if let Some((key, reason)) = firmware_bridge::toml_bounds::first_out_of_range(text) {
+            return Err(CpgConfigError::Parse { path: path.into(), message: format!("key '{key}': {reason}") });
+        }
         let cfg: CpgConfig =
             toml::from_str(text).map_err(|e| CpgConfigError::Parse { path: path.into(), message: e.to_string() })?;
         cfg.validate(path)?;

@@ -288,6 +288,9 @@ impl ControlConfig {
 
     /// Parse TOML `text` as if read from `path`.
     pub fn parse(text: &str, path: &Path) -> Result<Self, ControlConfigError> {
+        if let Some((key, reason)) = firmware_bridge::toml_bounds::first_out_of_range(text) {
+            return Err(ControlConfigError::Key { path: path.to_path_buf(), key, reason });
+        }
         let f: File =
             toml::from_str(text).map_err(|source| ControlConfigError::Toml { path: path.to_path_buf(), source })?;
         let cfg = ControlConfig {

@@ -293,11 +293,29 @@ impl Bvh {
         let root = open_joint(&mut it, &mut joints, None)?;
         stack.push(Some(root));
         let mut end_site_offset = Vector3::zeros();
+        // (joint, keyword, line) of every OFFSET and CHANNELS line: a second one in the same
+        // joint would silently replace the first (and a second CHANNELS miscount the frames).
+        let mut seen: Vec<(usize, &str, usize)> = Vec::new();
+        let mut once = |j: usize, what: &'static str, line: usize, name: &str| -> Result<(), DemoError> {
+            if let Some(&(_, _, first_line)) = seen.iter().find(|(k, w, _)| *k == j && *w == what) {
+                return Err(DemoError::Duplicate {
+                    file: file.to_path_buf(),
+                    line,
+                    what: format!("{what} line in joint `{name}`"),
+                    first_line,
+                });
+            }
+            seen.push((j, what, line));
+            Ok(())
+        };
         while !stack.is_empty() {
             let (t, line) = next(&mut it, "`OFFSET`, `CHANNELS`, `JOINT`, `End Site` or `}`")?;
             let current = *stack.last().unwrap_or(&None);
             match t.to_ascii_uppercase().as_str() {
                 "OFFSET" => {
+                    if let Some(j) = current {
+                        once(j, "OFFSET", line, &joints[j].name)?;
+                    }
                     let mut o = Vector3::zeros();
                     for k in 0..3 {
                         o[k] = number(&mut it, "OFFSET value")?;
@@ -311,6 +329,7 @@ impl Bvh {
                     let Some(j) = current else {
                         return Err(syntax(line, "`OFFSET` or `}` inside End Site", "`CHANNELS`"));
                     };
+                    once(j, "CHANNELS", line, &joints[j].name)?;
                     let (n, nline) = next(&mut it, "channel count")?;
                     let n: usize = match n.parse() {
                         Ok(n) if n <= 6 => n,

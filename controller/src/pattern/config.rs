@@ -97,6 +97,9 @@ pub struct PatternConfig {
     pub styles: Vec<StyleSpec>,
 }
 
+/// The joints whose standing angle `[stand]` gives (the other joints are written by the pattern).
+const STAND_KEYS: [&str; 2] = ["r_sho_pitch", "l_sho_pitch"];
+
 #[derive(serde::Deserialize)]
 #[serde(deny_unknown_fields)]
 struct Raw {
@@ -125,6 +128,9 @@ impl PatternConfig {
     /// Parse and validate TOML `text` (errors name `path`).
     pub fn parse(text: &str, path: &Path) -> Result<Self, PatternConfigError> {
         let p = || path.to_path_buf();
+        if let Some((key, reason)) = firmware_bridge::toml_bounds::first_out_of_range(text) {
+            return Err(PatternConfigError::Key { path: p(), key, reason });
+        }
         let raw: Raw =
             toml::from_str(text).map_err(|e| PatternConfigError::Parse { path: p(), message: e.to_string() })?;
         let key = |k: String, r: String| PatternConfigError::Key { path: p(), key: k, reason: r };
@@ -139,6 +145,11 @@ impl PatternConfig {
                 "output.cycles".into(),
                 format!("expected at least 2 cycles, found {}", raw.output.cycles),
             ));
+        }
+        // Only the shoulder pitches' standing angles are read (the pattern swings them about it):
+        // any other key, e.g. a misspelt joint, would be ignored without a word.
+        if let Some(k) = raw.stand.keys().find(|k| !STAND_KEYS.contains(&k.as_str())) {
+            return Err(key(format!("stand.{k}"), format!("unknown key (expected {})", STAND_KEYS.join(", "))));
         }
         let g = raw.geometry;
         for (k, v) in

@@ -377,7 +377,17 @@ impl SynergyModel {
             ));
         }
         let angle = |v: &f64| v.is_finite() && v.abs() <= MAX_ANGLE_RAD;
+        // q = 1 − ‖D − F‖/‖D‖ of a least-squares fit: at most 1, and a fit worse than −1 is no fit.
+        let quality = |field: &str, q: f64| {
+            if q.is_finite() && (-1.0..=1.0).contains(&q) {
+                Ok(())
+            } else {
+                Err(bad(field, format!("expected a fit quality within -1..=1, found {q}")))
+            }
+        };
+        quality("quality", self.quality)?;
         for (s, st) in self.styles.iter().enumerate() {
+            quality(&format!("styles[{s}].quality"), st.quality)?;
             let (lo, hi) = PERIOD_RANGE_S;
             if !(st.period_s.is_finite() && (lo..=hi).contains(&st.period_s)) {
                 return Err(bad(

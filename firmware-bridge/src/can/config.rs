@@ -111,6 +111,9 @@ impl CanRobotConfig {
     /// Parse and validate TOML; `path` is for messages.
     pub fn parse(text: &str, path: impl AsRef<Path>) -> Result<Self, ConfigError> {
         let path = path.as_ref();
+        if let Some((field, message)) = crate::toml_bounds::first_out_of_range(text) {
+            return Err(ConfigError::Invalid { path: path.into(), field, message });
+        }
         let mut c: CanRobotConfig =
             toml::from_str(text).map_err(|e| ConfigError::Parse { path: path.into(), message: e.to_string() })?;
         c.source = path.into();
@@ -125,8 +128,11 @@ impl CanRobotConfig {
             return Err(bad("can.silent_cycles".into(), "must be ≥ 1".into()));
         }
         for (k, m) in &c.models {
-            if !m.is_valid() {
-                return Err(bad(format!("models.{k}"), "every range needs finite min < max".into()));
+            if let Some((lo, a, hi, b)) = m.first_invalid() {
+                return Err(bad(
+                    format!("models.{k}"),
+                    format!("`{lo}` = {a}, `{hi}` = {b}: every range needs finite min < max"),
+                ));
             }
         }
         if c.actuator.is_empty() {

@@ -55,6 +55,19 @@ impl MitRanges {
         t_max: 12.0,
     };
 
+    /// The first range that is not finite and non-empty: its two key names and values.
+    pub fn first_invalid(&self) -> Option<(&'static str, f64, &'static str, f64)> {
+        [
+            ("p_min", self.p_min, "p_max", self.p_max),
+            ("v_min", self.v_min, "v_max", self.v_max),
+            ("kp_min", self.kp_min, "kp_max", self.kp_max),
+            ("kd_min", self.kd_min, "kd_max", self.kd_max),
+            ("t_min", self.t_min, "t_max", self.t_max),
+        ]
+        .into_iter()
+        .find(|&(_, a, _, b)| !(a.is_finite() && b.is_finite() && a < b))
+    }
+
     /// True if every range is finite and non-empty.
     pub fn is_valid(&self) -> bool {
         [

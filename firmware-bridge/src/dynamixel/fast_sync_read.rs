@@ -2,10 +2,11 @@
 //! Fast Sync Read (0x8A, one combined status packet) and plain Sync Read (0x82) with replies
 //! matched to servos by ID, so a missing servo is reported instead of silently dropped.
 //!
-//! Instructions go out through dynamixel2's `write_instruction`. Replies are framed here
-//! ([`Link::recv`]) rather than by dynamixel2's `read_status_response`, because 0.9.1's
-//! un-stuffing misses `FF FF FF FD` (a run of three `FF`, e.g. a velocity of −1 followed by a
-//! position whose low byte is `FD`), its reply check rejects a combined packet whose first servo
+//! Instructions are encoded here ([`Link::send`]) and written to dynamixel2's serial port;
+//! replies are framed here too ([`Link::recv`]) rather than by dynamixel2's
+//! `read_status_response`, because 0.9.1's stuffing and un-stuffing miss `FF FF FF FD` (a run
+//! of three `FF`, e.g. a velocity of −1 followed by a position whose low byte is `FD`), its
+//! reply check rejects a combined packet whose first servo
 //! reports an error, and serial2's read timeout has 1 ms resolution (we wait with `ppoll`).
 
 use std::os::fd::AsRawFd;
@@ -13,7 +14,7 @@ use std::time::{Duration, Instant};
 
 use dynamixel2::{ReadError, WriteError};
 
-use super::protocol::{inst, FrameHead, Framer, BROADCAST_ID};
+use super::protocol::{encode_instruction, inst, FrameHead, Framer, BROADCAST_ID};
 
 /// The dynamixel2 bus type used by the backend (4 KiB buffers: a 20-servo read does not fit 128 B).
 pub type DxlBus = dynamixel2::Bus<Vec<u8>, Vec<u8>>;
@@ -23,13 +24,23 @@ pub type DxlBus = dynamixel2::Bus<Vec<u8>, Vec<u8>>;
 pub struct Link {
     bus: DxlBus,
     framer: Framer,
+    params: Vec<u8>,
+    tx: Vec<u8>,
 }
+
+/// Largest parameter count of one instruction packet, bytes.
+pub const MAX_PARAMS: usize = 4096;
 
 impl Link {
     /// Open `port` at `baud` (raw 8N1), with 4 KiB buffers.
     pub fn open(port: &str, baud: u32) -> std::io::Result<Self> {
         let bus = DxlBus::open_with_buffers(port, baud, vec![0; 4096], vec![0; 4096])?;
-        Ok(Self { bus, framer: Framer::new(4096) })
+        Ok(Self {
+            bus,
+            framer: Framer::new(4096),
+            params: Vec::with_capacity(MAX_PARAMS),
+            tx: Vec::with_capacity(2 * MAX_PARAMS + 16),
+        })
     }
 
     /// Baud rate, bits/s.
@@ -39,6 +50,10 @@ impl Link {
 
     /// Send one instruction; `encode` fills exactly `param_count` parameter bytes.
     /// Discards any unread input first (stale replies).
+    ///
+    /// The packet is built by [`encode_instruction`] (not dynamixel2's writer, whose 0.9.1 byte
+    /// stuffing misses `FF FF FF FD`: a servo would drop a following `FD` data byte) into
+    /// preallocated buffers, so sending does not allocate.
     pub fn send<F: FnOnce(&mut [u8])>(
         &mut self,
         id: u8,
@@ -47,7 +62,19 @@ impl Link {
         encode: F,
     ) -> Result<(), XferError> {
         self.framer.clear();
-        self.bus.write_instruction(id, instruction, param_count, encode).map_err(from_write)
+        if param_count > MAX_PARAMS {
+            return Err(XferError::Transport(std::io::Error::other(format!(
+                "instruction with {param_count} parameter bytes (at most {MAX_PARAMS})"
+            ))));
+        }
+        self.params.clear();
+        self.params.resize(param_count, 0);
+        encode(&mut self.params);
+        self.tx.clear();
+        encode_instruction(&mut self.tx, id, instruction, &self.params);
+        let port = self.bus.serial_port();
+        port.discard_input_buffer().map_err(XferError::Transport)?;
+        port.write_all(&self.tx).map_err(XferError::Transport)
     }
 
     /// Wait for the next frame until `deadline`.
@@ -279,10 +306,14 @@ pub fn fast_sync_read(
 }
 
 /// Split the parameters of a Fast Sync Read reply (`ERR ID DATA CRC …`, error byte first) into
-/// the slots, matched by ID. Stops at the first block that matches no slot (or a duplicate).
+/// the slots, matched by ID. Stops at the first block that matches no slot (or a duplicate). A
+/// reply that is not a whole number of blocks counts as corrupt (its whole blocks are kept).
 pub fn parse_fast_sync(p: &[u8], len: u16, slots: &mut [ReadSlot]) -> GroupReadSummary {
     let l = usize::from(len).min(MAX_BLOCK);
     let mut summary = GroupReadSummary::default();
+    if (p.len() + 2) % (l + 4) != 0 {
+        summary.corrupt += 1;
+    }
     let mut pos = 0usize;
     while pos + 2 + l <= p.len() {
         let (err, id) = (p[pos], p[pos + 1]);

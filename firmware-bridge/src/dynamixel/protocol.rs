@@ -149,6 +149,28 @@ pub fn unstuff_in_place(data: &mut [u8]) -> usize {
     w
 }
 
+/// Remove byte stuffing in place, refusing broken stuffing: every `FF FF FD` in the stuffed
+/// region must be followed by the stuffing byte `FD` (a correct sender always adds it, so its
+/// absence means the packet was damaged or built wrongly). Returns the unstuffed length, or
+/// `None` for broken stuffing.
+pub fn unstuff_checked(data: &mut [u8]) -> Option<usize> {
+    let mut state = 0u8;
+    for &b in data.iter() {
+        state = match (state, b) {
+            (3, 0xFD) => 0,
+            (3, _) => return None,
+            (0, 0xFF) => 1,
+            (1 | 2, 0xFF) => 2,
+            (2, 0xFD) => 3,
+            _ => 0,
+        };
+    }
+    if state == 3 {
+        return None;
+    }
+    Some(unstuff_in_place(data))
+}
+
 /// Append a complete instruction packet to `out` (stuffing and CRC included).
 pub fn encode_instruction(out: &mut Vec<u8>, id: u8, instruction: u8, params: &[u8]) {
     let start = out.len();
@@ -168,8 +190,10 @@ pub fn encode_status(out: &mut Vec<u8>, id: u8, error: u8, params: &[u8]) {
     out.push(id);
     out.extend_from_slice(&[0, 0]);
     out.push(inst::STATUS);
-    out.push(error);
-    stuff_into(out, params, 0);
+    // The error byte is inside the stuffed region (the receiver unstuffs from it on): an error
+    // byte FF followed by parameters FF FD needs a stuffing byte too.
+    let state = stuff_into(out, &[error], 0);
+    stuff_into(out, params, state);
     finish_packet(out, start, start + 7);
 }
 
@@ -239,7 +263,8 @@ pub struct Packet<'a> {
 pub enum Frame<'a> {
     /// A complete packet with a valid CRC.
     Packet(Packet<'a>),
-    /// A complete packet whose CRC did not match; carries the packet ID for the error reply.
+    /// A complete packet whose CRC did not match (or whose byte stuffing is broken); carries the
+    /// packet ID for the error reply.
     BadCrc {
         /// ID field of the damaged packet.
         id: u8,
@@ -379,7 +404,13 @@ impl Framer {
             self.params_len = if id == BROADCAST_ID && instruction == inst::STATUS {
                 n
             } else {
-                unstuff_in_place(&mut self.scratch[..n])
+                match unstuff_checked(&mut self.scratch[..n]) {
+                    Some(len) => len,
+                    None => {
+                        self.params_len = 0;
+                        return Some(FrameHead::BadCrc { id });
+                    }
+                }
             };
             return Some(FrameHead::Packet { id, instruction, len: self.params_len });
         }
@@ -398,7 +429,7 @@ pub enum FrameHead {
         /// Parameter count (unstuffed).
         len: usize,
     },
-    /// A packet whose CRC did not match.
+    /// A packet whose CRC did not match (or whose byte stuffing is broken).
     BadCrc {
         /// Its ID field.
         id: u8,

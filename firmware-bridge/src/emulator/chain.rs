@@ -661,7 +661,7 @@ impl Chain {
                 self.fast_group_read(out, entries.into_iter());
             }
             inst::BULK_WRITE => {
-                if !bcast {
+                if !bcast || !bulk_write_is_whole(prm) {
                     return;
                 }
                 let mut rest = prm;
@@ -755,6 +755,20 @@ impl Chain {
         p::encode_fast_sync_status(out, data.iter().map(|(e, id, d)| (*e, *id, d.as_slice())));
         self.finish_reply(out, start);
     }
+}
+
+/// True if the Bulk Write parameters `prm` are whole entries (`ID ADDR_L ADDR_H LEN_L LEN_H DATA…`)
+/// with nothing left over: a damaged packet is ignored as a whole, like a ragged Sync Write.
+fn bulk_write_is_whole(prm: &[u8]) -> bool {
+    let mut rest = prm;
+    while rest.len() >= 5 {
+        let n = usize::from(u16::from_le_bytes([rest[3], rest[4]]));
+        if rest.len() < 5 + n {
+            return false;
+        }
+        rest = &rest[5 + n..];
+    }
+    rest.is_empty()
 }
 
 #[cfg(test)]
