@@ -190,3 +190,60 @@ fn every_parser_family_has_no_crash_and_no_silent_success() {
     }
     assert!(failures.is_empty(), "{failures}");
 }
+
+// Inputs the fuzzing found accepted although they were invalid, kept as regressions.
+
+const TWO_JOINTS: &str = "HIERARCHY\nROOT Hips\n{\n\tOFFSET 0 0 0\n\tCHANNELS 3 Xposition Yposition Zposition\n\tJOINT Knee\n\t{\n\t\tOFFSET 0 -10 0\n\t\tCHANNELS 2 Zrotation Yrotation\n\t\tEnd Site\n\t\t{\n\t\t\tOFFSET 0 -10 0\n\t\t}\n\t}\n}\nMOTION\nFrames: 2\nFrame Time: 0.01\n1 2 3 4 5\n1 2 3 4 5\n";
+
+#[test]
+fn bvh_joint_with_two_channels_lines_is_refused() {
+    use synergait::demo::bvh::Bvh;
+    assert!(Bvh::parse(TWO_JOINTS, Path::new("ok.bvh")).is_ok());
+    // A second CHANNELS line replaced the first while both were counted: frames of 6 values
+    // were read against a skeleton of 4 channels.
+    let bad = TWO_JOINTS
+        .replace(
+            "\t\tCHANNELS 2 Zrotation Yrotation\n",
+            "\t\tCHANNELS 2 Zrotation Yrotation\n\t\tCHANNELS 1 Xrotation\n",
+        )
+        .replace("1 2 3 4 5\n", "1 2 3 4 5 6\n");
+    let e = Bvh::parse(&bad, Path::new("twice.bvh")).unwrap_err().to_string();
+    assert!(
+        e.starts_with("twice.bvh:10:") && e.contains("CHANNELS line in joint `Knee`") && e.contains("line 9"),
+        "{e}"
+    );
+    let bad =
+        TWO_JOINTS.replace("\t\tOFFSET 0 -10 0\n\t\tCHANNELS", "\t\tOFFSET 0 -10 0\n\t\tOFFSET 0 -12 0\n\t\tCHANNELS");
+    let e = Bvh::parse(&bad, Path::new("twice.bvh")).unwrap_err().to_string();
+    assert!(e.starts_with("twice.bvh:9:") && e.contains("OFFSET line in joint `Knee`"), "{e}");
+}
+
+#[test]
+fn walking_pattern_refuses_a_stand_key_it_would_ignore() {
+    let text = seed("gaits/op3-walk.toml").replacen("l_sho_pitch = 0.0", "l_sho_pitch = 0.0\nl_sho_pich = 0.3", 1);
+    let e = synergait::pattern::config::PatternConfig::parse(&text, Path::new("walk.toml")).unwrap_err().to_string();
+    assert!(e.contains("walk.toml") && e.contains("stand.l_sho_pich") && e.contains("r_sho_pitch"), "{e}");
+}
+
+#[test]
+fn config_numbers_that_are_not_finite_or_beyond_1e9_name_file_and_key() {
+    let text = seed("control/default.toml");
+    let line = text.lines().find(|l| l.trim_start().starts_with("l_sho_pitch")).expect("a standing angle");
+    let bad = text.replacen(line, "l_sho_pitch = nan", 1);
+    let e = synergait::control::config::ControlConfig::parse(&bad, Path::new("c.toml")).unwrap_err().to_string();
+    assert!(e.contains("c.toml") && e.contains("l_sho_pitch") && e.contains("NaN"), "{e}");
+    let text = seed("gaits/op3-walk.toml").replacen("cycles = 8", "cycles = 9223372036854775807", 1);
+    let e = synergait::pattern::config::PatternConfig::parse(&text, Path::new("w.toml")).unwrap_err().to_string();
+    assert!(e.contains("w.toml") && e.contains("output.cycles"), "{e}");
+}
+
+#[test]
+fn model_with_a_quality_outside_minus_one_to_one_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("m.toml");
+    let text = seed("models/op3-walk.toml");
+    let line = text.lines().find(|l| l.starts_with("quality")).expect("a top-level quality");
+    std::fs::write(&path, text.replacen(line, "quality = -1000000000000.0", 1)).unwrap();
+    let e = synergait::synergy::model::SynergyModel::load(&path).unwrap_err().to_string();
+    assert!(e.contains("m.toml") && e.contains("'quality'") && e.contains("-1..=1"), "{e}");
+}

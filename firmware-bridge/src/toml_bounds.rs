@@ -24,7 +24,7 @@ fn walk(v: &toml::Value, key: &mut String) -> Option<(String, String)> {
         ))
     };
     match v {
-        toml::Value::Float(x) if !(x.is_finite() && x.abs() <= MAX_MAGNITUDE) => bad(key, format!("{x}")),
+        toml::Value::Float(x) if !(x.is_finite() && x.abs() <= MAX_MAGNITUDE) => bad(key, format!("{x:e}")),
         toml::Value::Integer(i) if (*i as f64).abs() > MAX_MAGNITUDE => bad(key, format!("{i}")),
         toml::Value::Table(t) => t.iter().find_map(|(k, x)| {
             let n = key.len();
