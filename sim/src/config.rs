@@ -14,6 +14,7 @@ use std::path::{Path, PathBuf};
 use serde::Deserialize;
 
 use crate::error::{Result, SimError};
+use crate::servo::{MotorParams, ServoModel};
 
 /// How the IMU readings are obtained from the MJCF model.
 #[derive(Debug, Clone, PartialEq)]
@@ -32,24 +33,51 @@ pub enum ImuSource {
     Site(String),
 }
 
-/// Servo model parameters shared by all joints of a robot. `None` keeps the MJCF actuator value.
+/// Servo model parameters shared by all joints of a robot. `None` keeps the MJCF value.
+///
+/// `model` picks the servo model (see [`crate::servo`]): `flat` uses `kp`, `kv` and
+/// `torque_limit` as given; `xm430` derives them from the motor ([`MotorParams`]: stall torque and
+/// no-load speed at the supply voltage, the firmware's P gain) and refuses `kp`, `kv` and
+/// `torque_limit` in the file (its `torque_limit` is the motor's current-limit torque, key
+/// `current_limit_torque`). `damping`, `armature` and `friction_loss` set every bus joint's
+/// MJCF `damping`, `armature` and `frictionloss`; with `xm430` the joint damping defaults to 0,
+/// since the motor's back-EMF damping (`kv`) is already the slope of the datasheet's
+/// torque–speed curve.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ServoConfig {
-    /// Proportional gain, N·m/rad (position actuator `kp`).
+    /// The servo model.
+    pub model: ServoModel,
+    /// Proportional gain, N·m/rad (position actuator `kp`; flat model).
     pub kp: Option<f64>,
-    /// Derivative gain, N·m·s/rad (position actuator `kv`).
+    /// Derivative gain, N·m·s/rad (position actuator `kv`; flat model).
     pub kv: Option<f64>,
-    /// Symmetric torque limit, N·m (actuator `forcerange`).
+    /// Symmetric torque limit, N·m (actuator `forcerange`; flat model).
     pub torque_limit: Option<f64>,
     /// Maximum setpoint speed, rad/s (the servo's profile velocity); `None` = unlimited.
     pub velocity_limit: Option<f64>,
     /// Bus latency in control ticks: targets written before tick k act from tick k + latency.
     pub latency_ticks: usize,
+    /// Joint viscous damping, N·m·s/rad (MJCF `damping`, on top of the actuator's `kv`).
+    pub damping: Option<f64>,
+    /// Reflected rotor inertia, kg·m² (MJCF `armature`).
+    pub armature: Option<f64>,
+    /// Dry (Coulomb) friction, N·m (MJCF `frictionloss`).
+    pub friction_loss: Option<f64>,
 }
 
 impl Default for ServoConfig {
     fn default() -> Self {
-        Self { kp: None, kv: None, torque_limit: None, velocity_limit: None, latency_ticks: 1 }
+        Self {
+            model: ServoModel::Flat,
+            kp: None,
+            kv: None,
+            torque_limit: None,
+            velocity_limit: None,
+            latency_ticks: 1,
+            damping: None,
+            armature: None,
+            friction_loss: None,
+        }
     }
 }
 
@@ -125,11 +153,21 @@ struct FeetFile {
 #[derive(Deserialize, Default)]
 #[serde(deny_unknown_fields)]
 struct ServoFile {
+    model: Option<String>,
     kp: Option<f64>,
     kv: Option<f64>,
     torque_limit: Option<f64>,
     velocity_limit: Option<f64>,
     latency_ticks: Option<usize>,
+    damping: Option<f64>,
+    armature: Option<f64>,
+    friction_loss: Option<f64>,
+    supply_voltage: Option<f64>,
+    rated_voltage: Option<f64>,
+    stall_torque: Option<f64>,
+    no_load_speed: Option<f64>,
+    position_p_gain: Option<f64>,
+    current_limit_torque: Option<f64>,
 }
 
 #[derive(Deserialize)]
@@ -166,6 +204,73 @@ fn positive(path: &Path, name: &str, v: Option<f64>) -> Result<Option<f64>> {
     }
 }
 
+fn non_negative(path: &Path, name: &str, v: Option<f64>) -> Result<Option<f64>> {
+    match v {
+        Some(x) if !(x.is_finite() && x >= 0.0) => Err(field(path, name, format!("must be >= 0, got {x}"))),
+        _ => Ok(v),
+    }
+}
+
+/// The `[servo]` table of the robot config `path`, checked.
+fn servo_config(path: &Path, f: &ServoFile) -> Result<ServoConfig> {
+    let motor_keys = [
+        ("supply_voltage", f.supply_voltage),
+        ("rated_voltage", f.rated_voltage),
+        ("stall_torque", f.stall_torque),
+        ("no_load_speed", f.no_load_speed),
+        ("position_p_gain", f.position_p_gain),
+        ("current_limit_torque", f.current_limit_torque),
+    ];
+    let model = match f.model.as_deref().unwrap_or("flat") {
+        "flat" => {
+            if let Some((k, _)) = motor_keys.iter().find(|(_, v)| v.is_some()) {
+                return Err(field(path, format!("servo.{k}"), "is a key of `model = \"xm430\"`; this servo is `flat`"));
+            }
+            ServoModel::Flat
+        }
+        "xm430" => {
+            for (k, v) in [("kp", f.kp), ("kv", f.kv), ("torque_limit", f.torque_limit)] {
+                if v.is_some() {
+                    return Err(field(
+                        path,
+                        format!("servo.{k}"),
+                        "is a key of `model = \"flat\"`; the xm430 model derives it from the motor (see `position_p_gain`, `stall_torque`, `no_load_speed`, `current_limit_torque`)",
+                    ));
+                }
+            }
+            for (k, v) in motor_keys {
+                positive(path, &format!("servo.{k}"), v)?;
+            }
+            let d = MotorParams::xm430_w350();
+            let m = MotorParams {
+                supply_voltage: f.supply_voltage.unwrap_or(d.supply_voltage),
+                rated_voltage: f.rated_voltage.unwrap_or(d.rated_voltage),
+                stall_torque: f.stall_torque.unwrap_or(d.stall_torque),
+                no_load_speed: f.no_load_speed.unwrap_or(d.no_load_speed),
+                position_p_gain: f.position_p_gain.unwrap_or(d.position_p_gain),
+                torque_limit: f.current_limit_torque,
+            };
+            ServoModel::Xm430(m)
+        }
+        other => return Err(field(path, "servo.model", format!("expected \"flat\" or \"xm430\", found \"{other}\""))),
+    };
+    let damping = non_negative(path, "servo.damping", f.damping)?;
+    Ok(ServoConfig {
+        model,
+        kp: positive(path, "servo.kp", f.kp)?,
+        kv: non_negative(path, "servo.kv", f.kv)?,
+        torque_limit: positive(path, "servo.torque_limit", f.torque_limit)?,
+        velocity_limit: positive(path, "servo.velocity_limit", f.velocity_limit)?,
+        latency_ticks: f.latency_ticks.unwrap_or(1),
+        damping: match model {
+            ServoModel::Xm430(_) => Some(damping.unwrap_or(0.0)),
+            ServoModel::Flat => damping,
+        },
+        armature: non_negative(path, "servo.armature", f.armature)?,
+        friction_loss: non_negative(path, "servo.friction_loss", f.friction_loss)?,
+    })
+}
+
 impl RobotConfig {
     /// Loads a robot config from a TOML file. The MJCF path is resolved relative to the file.
     pub fn load(path: impl AsRef<Path>) -> Result<Self> {
@@ -196,18 +301,7 @@ impl RobotConfig {
         if f.feet.left.is_empty() || f.feet.right.is_empty() {
             return Err(field(path, "feet", "`left` and `right` must each name at least one body"));
         }
-        let servo = ServoConfig {
-            kp: positive(path, "servo.kp", f.servo.kp)?,
-            kv: match f.servo.kv {
-                Some(x) if !(x.is_finite() && x >= 0.0) => {
-                    return Err(field(path, "servo.kv", format!("must be >= 0, got {x}")))
-                }
-                v => v,
-            },
-            torque_limit: positive(path, "servo.torque_limit", f.servo.torque_limit)?,
-            velocity_limit: positive(path, "servo.velocity_limit", f.servo.velocity_limit)?,
-            latency_ticks: f.servo.latency_ticks.unwrap_or(1),
-        };
+        let servo = servo_config(path, &f.servo)?;
         if servo.latency_ticks > 64 {
             return Err(field(path, "servo.latency_ticks", "must be at most 64"));
         }

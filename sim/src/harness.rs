@@ -17,31 +17,38 @@ use mujoco_rs::prelude::*;
 use crate::config::{RobotConfig, SceneConfig};
 use crate::error::{Result, SimError};
 use crate::model::RobotMap;
+use crate::perturb::ImuNoise;
 use crate::scene::scene_mjcf;
 use crate::sensors::{self, BaseState, FootContacts, GeomOwner, ImuReading};
-use crate::servo::ServoChain;
+use crate::servo::{MotorParams, ServoChain, ServoModel};
 
 /// Clearance between the lowest collision geom and the floor at reset, metres.
 const RESET_CLEARANCE: f64 = 0.0005;
 
 #[derive(Debug)]
-struct Robot {
-    map: RobotMap,
-    servo: ServoChain,
-    /// Position gain, bias and force range per joint as configured (restored on torque on).
-    gains: Vec<[f64; 3]>,
+pub(crate) struct Robot {
+    pub(crate) map: RobotMap,
+    pub(crate) servo: ServoChain,
+    /// Position gain, damping gain and force range per joint as configured (restored on torque on).
+    pub(crate) gains: Vec<[f64; 3]>,
     /// Torque on, per joint (bus order): off means the actuator's gains are zero (limp).
     torque: Vec<bool>,
     /// Placement (x, y, yaw) for reset.
     placement: [f64; 3],
     /// Collision geoms of this robot (for placing it on the floor at reset).
     collision_geoms: Vec<usize>,
+    /// The motor of the realistic servo model (`None`: the flat model).
+    pub(crate) motor: Option<MotorParams>,
+    /// Joint angles at the start of the physics step (MJCF frame), for the realistic model.
+    q: Vec<f64>,
+    /// IMU noise and bias added to the readings (`None`: exact readings).
+    pub(crate) imu_noise: Option<ImuNoise>,
 }
 
 /// A MuJoCo scene with one or more robots. Owns the model and data.
 pub struct World {
-    data: MjData<Box<MjModel>>,
-    robots: Vec<Robot>,
+    pub(crate) data: MjData<Box<MjModel>>,
+    pub(crate) robots: Vec<Robot>,
     owners: Vec<GeomOwner>,
     feet: Vec<FootContacts>,
     substeps: usize,
@@ -97,22 +104,30 @@ impl World {
             let mut gains = Vec::with_capacity(map.joints.len());
             for j in &map.joints {
                 let a = j.actuator;
-                let kp = s.kp.unwrap_or(model.actuator_gainprm()[a][0]);
-                let kv = s.kv.unwrap_or(-model.actuator_biasprm()[a][2]);
-                let tl = s.torque_limit.unwrap_or_else(|| {
-                    if model.actuator_forcelimited()[a] {
-                        model.actuator_forcerange()[a][1]
-                    } else {
-                        f64::INFINITY
+                let g = match s.model {
+                    ServoModel::Xm430(m) => [m.kp(), m.kv(), m.torque_limit_now()],
+                    ServoModel::Flat => {
+                        let kp = s.kp.unwrap_or(model.actuator_gainprm()[a][0]);
+                        let kv = s.kv.unwrap_or(-model.actuator_biasprm()[a][2]);
+                        let tl = s.torque_limit.unwrap_or_else(|| {
+                            if model.actuator_forcelimited()[a] {
+                                model.actuator_forcerange()[a][1]
+                            } else {
+                                f64::INFINITY
+                            }
+                        });
+                        [kp, kv, tl]
                     }
-                });
-                gains.push([kp, kv, tl]);
+                };
+                gains.push(g);
             }
             all_gains.push(gains);
         }
-        for (map, gains) in maps.iter().zip(&all_gains) {
+        for ((map, gains), p) in maps.iter().zip(&all_gains).zip(&cfg.robots) {
+            let s = &p.robot.servo;
             for (j, g) in map.joints.iter().zip(gains) {
                 set_actuator(&mut model, j.actuator, g[0], g[1], g[2]);
+                set_dof(&mut model, j.dof_adr, s.damping, s.armature, s.friction_loss);
             }
         }
         let owners = sensors::geom_owners(&model, &maps);
@@ -122,13 +137,21 @@ impl World {
         for ((map, gains), p) in maps.into_iter().zip(all_gains).zip(&cfg.robots) {
             let ranges: Vec<[f64; 2]> = map.joints.iter().map(|j| j.range).collect();
             let stand: Vec<f64> = map.joints.iter().zip(&map.stand).map(|(j, &q)| j.to_mjcf(q)).collect();
-            let servo = ServoChain::new(
+            let mut servo = ServoChain::new(
                 &ranges,
                 &stand,
                 p.robot.servo.latency_ticks,
                 p.robot.servo.velocity_limit,
                 cfg.physics_dt,
             );
+            let motor = match p.robot.servo.model {
+                ServoModel::Xm430(m) => Some(m),
+                ServoModel::Flat => None,
+            };
+            if let Some(m) = motor {
+                servo.set_saturation_error(m.saturation_error());
+            }
+            let q = stand.clone();
             let root = map.root_body;
             let collision_geoms = (0..geom_body.len())
                 .filter(|&g| {
@@ -137,7 +160,17 @@ impl World {
                 })
                 .collect();
             let torque = vec![true; map.joints.len()];
-            robots.push(Robot { map, servo, gains, torque, placement: [p.x, p.y, p.yaw], collision_geoms });
+            robots.push(Robot {
+                map,
+                servo,
+                gains,
+                torque,
+                placement: [p.x, p.y, p.yaw],
+                collision_geoms,
+                motor,
+                q,
+                imu_noise: None,
+            });
         }
         let n = robots.len();
         let geom_entity = geom_entities(&mut model, &robots, cfg);
@@ -187,6 +220,7 @@ impl World {
             }
             self.data.qvel_mut()[d..d + 6].fill(0.0);
             self.robots[r].servo.hold(&stand);
+            self.robots[r].servo.reset_counts();
             self.set_torque_of(r, true);
         }
         // Put each robot's lowest collision point on the floor.
@@ -228,7 +262,7 @@ impl World {
         }
     }
 
-    fn set_torque_of(&mut self, r: usize, on: bool) {
+    pub(crate) fn set_torque_of(&mut self, r: usize, on: bool) {
         for j in 0..self.robots[r].torque.len() {
             self.set_joint_torque_of(r, j, on);
         }
@@ -290,7 +324,13 @@ impl World {
         for s in 0..self.substeps {
             for r in 0..self.robots.len() {
                 let robot = &mut self.robots[r];
-                let sp = robot.servo.step();
+                if robot.motor.is_some() {
+                    let qpos = self.data.qpos();
+                    for (q, j) in robot.q.iter_mut().zip(&robot.map.joints) {
+                        *q = qpos[j.qpos_adr];
+                    }
+                }
+                let sp = robot.servo.step(&robot.q);
                 let ctrl = self.data.ctrl_mut();
                 for (j, &v) in robot.map.joints.iter().zip(sp) {
                     ctrl[j.actuator] = v;
@@ -304,6 +344,9 @@ impl World {
                 sensors::accumulate_foot_contacts(&self.data, &self.owners, &mut self.feet);
             }
             self.data.step1();
+        }
+        for r in &mut self.robots {
+            r.servo.end_tick();
         }
         self.ticks += 1;
         crate::mujoco_log::note_time(self.time());
@@ -386,10 +429,34 @@ impl World {
         self.substeps
     }
 
-    /// IMU of robot `index` at the end of the last tick.
+    /// IMU of robot `index` at the end of the last tick, with its noise and bias if set (see
+    /// [`crate::perturb::ImuNoise`]; the noise is drawn from its seed and the tick count, so a
+    /// reading repeated within one tick is the same).
     pub fn imu(&self, index: usize) -> Result<ImuReading> {
         self.check(index)?;
-        Ok(sensors::read_imu(&self.data, &self.robots[index].map))
+        let r = &self.robots[index];
+        let exact = sensors::read_imu(&self.data, &r.map);
+        Ok(match &r.imu_noise {
+            Some(n) => n.apply(exact, self.ticks),
+            None => exact,
+        })
+    }
+
+    /// The servo model of robot `index`'s joints: [`ServoModel::Xm430`] with its motor as
+    /// running now (after [`World::apply_variation`]), or [`ServoModel::Flat`].
+    pub fn servo_model(&self, index: usize) -> Result<ServoModel> {
+        self.check(index)?;
+        Ok(self.robots[index].motor.map_or(ServoModel::Flat, ServoModel::Xm430))
+    }
+
+    /// Robot `index`'s servo saturation since the last reset: per joint (bus order) the control
+    /// ticks in which the servo was saturated in at least one physics step (the velocity limit
+    /// held the setpoint back, or with the xm430 model the PWM duty was at ±100 %: the joint was
+    /// at the motor's torque–speed curve), and the ticks counted. See [`crate::servo`].
+    pub fn servo_saturation(&self, index: usize) -> Result<(&[u64], u64)> {
+        self.check(index)?;
+        let s = &self.robots[index].servo;
+        Ok((s.saturated_ticks(), s.counted_ticks()))
     }
 
     /// Foot contacts of robot `index` during the last physics step of the last tick.
@@ -619,7 +686,30 @@ fn geom_entities(model: &mut MjModel, robots: &[Robot], cfg: &SceneConfig) -> Ve
     entity
 }
 
-fn set_actuator(model: &mut MjModel, a: usize, kp: f64, kv: f64, torque_limit: f64) {
+/// Sets dof `d`'s damping (N·m·s/rad), armature (kg·m²) and friction loss (N·m) where given.
+pub(crate) fn set_dof(
+    model: &mut MjModel,
+    d: usize,
+    damping: Option<f64>,
+    armature: Option<f64>,
+    friction: Option<f64>,
+) {
+    // SAFETY: changes parameter values only, never sizes or indices.
+    unsafe {
+        let m = model.ffi_mut();
+        if let Some(v) = damping {
+            *m.dof_damping.add(d) = v;
+        }
+        if let Some(v) = armature {
+            *m.dof_armature.add(d) = v;
+        }
+        if let Some(v) = friction {
+            *m.dof_frictionloss.add(d) = v;
+        }
+    }
+}
+
+pub(crate) fn set_actuator(model: &mut MjModel, a: usize, kp: f64, kv: f64, torque_limit: f64) {
     // SAFETY: changes parameter values only, never sizes or indices.
     unsafe {
         let m = model.ffi_mut();

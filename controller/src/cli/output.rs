@@ -176,7 +176,7 @@ mod tests {
                 joints: Vec::new(),
             }),
         };
-        Report { summary, bus: None, notes: Vec::new(), machine: None, mujoco_warnings: 0 }
+        Report { summary, bus: None, notes: Vec::new(), machine: None, mujoco_warnings: 0, servo_saturation: None }
     }
 
     fn code(r: &Report, signal: Option<&str>) -> (u8, String) {

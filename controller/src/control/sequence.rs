@@ -587,6 +587,7 @@ mod tests {
             notes: Vec::new(),
             machine: None,
             mujoco_warnings: 0,
+            servo_saturation: None,
         }
         .to_json();
         assert_eq!((j["imu"].as_str(), j["run_time_s"].as_f64()), (Some("opencr"), Some(9.504)));

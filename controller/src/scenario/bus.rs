@@ -531,7 +531,14 @@ impl BusSession<'_> {
         if let Some(m) = &machine {
             notes.push(machine_note(m, &summary.timing));
         }
-        Ok(Report { summary, bus: Some(self.plant.bus.health()), notes, machine, mujoco_warnings: 0 })
+        Ok(Report {
+            summary,
+            bus: Some(self.plant.bus.health()),
+            notes,
+            machine,
+            mujoco_warnings: 0,
+            servo_saturation: None,
+        })
     }
 
     /// The loop itself (the sequence's sender is dropped with it, which ends the console).

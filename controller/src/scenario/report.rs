@@ -24,6 +24,11 @@ pub struct Report {
     /// MuJoCo warnings raised while the world was built and stepped (each printed on stderr as
     /// it came); 0 on hardware.
     pub mujoco_warnings: u64,
+    /// Robot 0's servo saturation in simulation (`servo_saturation` in `--json`: the servo
+    /// model and, per joint group, the share of control ticks in which a servo of the group was
+    /// saturated, averaged over the group's joints; see `synergait_sim::servo`); `None` on
+    /// hardware.
+    pub servo_saturation: Option<serde_json::Value>,
 }
 
 impl Report {
@@ -136,6 +141,9 @@ impl Report {
             m.insert("real_time_factor".into(), s.real_time_factor().into());
             if !s.is_hardware() {
                 m.insert("mujoco_warnings".into(), self.mujoco_warnings.into());
+            }
+            if let Some(v) = &self.servo_saturation {
+                m.insert("servo_saturation".into(), v.clone());
             }
             m.insert("wall_time_s".into(), s.wall_time_s.into());
             m.insert(
@@ -290,6 +298,12 @@ impl std::fmt::Display for Report {
         write!(f, "{}", self.summary)?;
         if !self.summary.is_hardware() {
             writeln!(f, "mujoco_warnings {}", self.mujoco_warnings)?;
+        }
+        if let Some(m) = self.servo_saturation.as_ref().and_then(|v| v.as_object()) {
+            let model = m.get("model").and_then(|v| v.as_str()).unwrap_or("?");
+            let shares: Vec<String> =
+                m.iter().filter_map(|(k, v)| v.as_f64().map(|x| format!("{k} {:.1} %", 100.0 * x))).collect();
+            writeln!(f, "servo_saturation ({model}, share of ticks) {}", shares.join(", "))?;
         }
         if let Some(h) = &self.bus {
             writeln!(

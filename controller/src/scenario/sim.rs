@@ -391,8 +391,9 @@ impl Runner<'_> {
             notes.extend(report.map(|r| r.line()));
         }
         let mujoco_warnings = plant.world.mujoco_warnings();
+        let servo_saturation = Some(saturation_json(&plant.world, 0));
         let mut out = SceneRun {
-            report: Report { summary, bus: None, notes, machine: None, mujoco_warnings },
+            report: Report { summary, bus: None, notes, machine: None, mujoco_warnings, servo_saturation },
             scene: None,
             paths: Vec::new(),
             goals: Vec::new(),
@@ -409,6 +410,41 @@ impl Runner<'_> {
         }
         Ok(out)
     }
+}
+
+/// The joint groups of `servo_saturation`, by the project's joint names.
+pub const SATURATION_GROUPS: [&str; 5] = ["knees", "hips", "ankles", "arms", "head"];
+
+/// The group of a project joint name: `knee`, `hip`, `ank`, `head` in the name, else arms.
+fn joint_group(name: &str) -> usize {
+    ["knee", "hip", "ank", "head"].iter().position(|k| name.contains(k)).map_or(3, |i| if i == 3 { 4 } else { i })
+}
+
+/// Robot `r`'s servo saturation as JSON: `model` (`flat`/`xm430`) and per group
+/// ([`SATURATION_GROUPS`]) the share of control ticks in which the group's servos were
+/// saturated, averaged over its joints (`null`: no joint in the group, or no tick).
+pub fn saturation_json(world: &World, r: usize) -> serde_json::Value {
+    let mut m = serde_json::Map::new();
+    let model = match world.servo_model(r) {
+        Ok(synergait_sim::servo::ServoModel::Xm430(_)) => "xm430",
+        _ => "flat",
+    };
+    m.insert("model".into(), model.into());
+    let (Ok((sat, ticks)), Some(names)) = (world.servo_saturation(r), world.joint_names(r)) else {
+        return m.into();
+    };
+    let mut sum = [0.0; 5];
+    let mut n = [0usize; 5];
+    for (name, &k) in names.iter().zip(sat) {
+        let g = joint_group(name);
+        sum[g] += k as f64;
+        n[g] += 1;
+    }
+    for (g, key) in SATURATION_GROUPS.iter().enumerate() {
+        let v = (n[g] > 0 && ticks > 0).then(|| sum[g] / (n[g] as f64 * ticks as f64));
+        m.insert((*key).into(), v.into());
+    }
+    m.into()
 }
 
 /// What [`Runner::sim_scene`] returns: the report and, with a scene file, its measurements

@@ -602,6 +602,7 @@ impl Twin {
             notes,
             machine: self.machine.clone(),
             mujoco_warnings: self.world.mujoco_warnings(),
+            servo_saturation: None,
         }
     }
 
