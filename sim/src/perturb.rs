@@ -30,8 +30,10 @@ pub const DEFAULT_PUSH_WINDOW_S: f64 = 0.1;
 /// Errors of perturbation settings; each names the setting and what was expected.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum PerturbError {
-    /// A push direction that is not `left`, `right` or `x,y`.
-    #[error("push direction '{0}': expected left, right, or a world-frame direction x,y (e.g. 0,1)")]
+    /// A push direction that is not `left`, `right`, `forward`, `backward` or `x,y`.
+    #[error(
+        "push direction '{0}': expected left, right, forward, backward, or a world-frame direction x,y (e.g. 0,1)"
+    )]
     Direction(String),
     /// A numeric setting out of its range.
     #[error("{name}: expected {expected}, found {value}")]
@@ -73,18 +75,44 @@ pub enum PushDirection {
     Left,
     /// Toward the robot's right (−Y of its heading when the push starts).
     Right,
+    /// Along the robot's heading when the push starts (from behind).
+    Forward,
+    /// Against the robot's heading when the push starts (from the front).
+    Backward,
+    /// At this angle from the robot's heading when the push starts, rad, counter-clockwise
+    /// seen from above (0 = forward, π/2 = left).
+    Heading(f64),
     /// A fixed world-frame direction (x, y), normalised.
     World([f64; 2]),
 }
 
+impl PushDirection {
+    /// The angle from the robot's heading, rad (0 = forward, π/2 = left); `None` for a
+    /// world-frame direction.
+    pub fn heading_angle(&self) -> Option<f64> {
+        use std::f64::consts::{FRAC_PI_2, PI};
+        match *self {
+            Self::Left => Some(FRAC_PI_2),
+            Self::Right => Some(-FRAC_PI_2),
+            Self::Forward => Some(0.0),
+            Self::Backward => Some(PI),
+            Self::Heading(a) => Some(a),
+            Self::World(_) => None,
+        }
+    }
+}
+
 impl FromStr for PushDirection {
     type Err = PerturbError;
-    /// `left`, `right`, or `x,y` (world frame, any non-zero length).
+    /// `left`, `right`, `forward`, `backward` (of the heading), or `x,y` (world frame, any
+    /// non-zero length).
     fn from_str(s: &str) -> Result<Self, PerturbError> {
         let t = s.trim();
         match t.to_ascii_lowercase().as_str() {
             "left" => return Ok(Self::Left),
             "right" => return Ok(Self::Right),
+            "forward" => return Ok(Self::Forward),
+            "backward" => return Ok(Self::Backward),
             _ => {}
         }
         let bad = || PerturbError::Direction(s.to_string());
@@ -205,12 +233,12 @@ impl Pushes {
                 if m == 0.0 {
                     continue;
                 }
-                let d = *dir.get_or_insert_with(|| match p.direction {
-                    PushDirection::World(d) => d,
-                    side => {
+                let d = *dir.get_or_insert_with(|| match (p.direction, p.direction.heading_angle()) {
+                    (PushDirection::World(d), _) => d,
+                    (_, a) => {
                         let yaw = world.base_state(r).map(|b| yaw_of(&b.quat)).unwrap_or(0.0);
-                        let s = if side == PushDirection::Left { 1.0 } else { -1.0 };
-                        [-s * yaw.sin(), s * yaw.cos()]
+                        let a = yaw + a.unwrap_or(0.0);
+                        [a.cos(), a.sin()]
                     }
                 });
                 f[0] += m * d[0];

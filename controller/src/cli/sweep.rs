@@ -6,12 +6,12 @@ use std::path::PathBuf;
 
 use indicatif::{ProgressBar, ProgressStyle};
 
-use crate::scenario::sweep::{sweep_with_progress, SweepSettings};
+use crate::scenario::sweep::{sweep_with_progress, PushDir, RandomRanges, SweepSettings};
 
 /// Arguments of `synergait sweep`.
 #[derive(Debug, Clone, clap::Args)]
 #[command(
-    after_help = "Examples:\n  synergait sweep\n  synergait sweep --trials 4 --push-trials 2 --duration 10 --json\n\nThe walking targets: >= 19 of 20 walk trials walk 60 s; >= 80 % of the push trials survive."
+    after_help = "Examples:\n  synergait sweep\n  synergait sweep --trials 4 --push-trials 2 --duration 10 --json\n  synergait sweep --randomize --trials 100 --push-trials 0 --duration 30\n  synergait sweep --trials 0 --push-trials 10 --push-ns 1.5 --push-dir backward --duration 20\n\nThe walking targets: >= 19 of 20 walk trials walk 60 s; >= 80 % of the push trials survive."
 )]
 pub struct SweepArgs {
     /// Control config [default: config/control/default.toml].
@@ -50,12 +50,41 @@ pub struct SweepArgs {
     /// Worker threads [default: the machine's].
     #[arg(long, value_name = "N")]
     pub threads: Option<usize>,
+    /// Push direction of the push trials, from the robot's heading: sideways (left and right
+    /// alternately), left, right, forward, backward, or any (a random angle per trial, recorded).
+    #[arg(long, default_value = "sideways", value_name = "DIR")]
+    pub push_dir: PushDir,
+    /// Draw a sim-to-real variation per trial (servo kp, damping and armature ±30 %, link masses
+    /// ±10 %, torso payload 0–0.3 kg, CoM offset ±1 cm, floor friction 0.4–1.2 replacing
+    /// --friction-min/max, latency 1–3 ticks, supply voltage 10.5–12.5 V, IMU noise and bias).
+    #[arg(long)]
+    pub randomize: bool,
+    /// The ranges of --randomize from this TOML file's [randomize] table (keys: kp, damping,
+    /// armature, link_mass, payload_kg, com_offset_m, friction, latency_ticks, supply_voltage,
+    /// gyro_noise_rad_s, gyro_bias_rad_s, accel_noise_m_s2, accel_bias_m_s2, tilt_bias_rad).
+    #[arg(long, value_name = "TOML", requires = "randomize")]
+    pub ranges: Option<PathBuf>,
     /// Print one JSON object instead of the table.
     #[arg(long)]
     pub json: bool,
 }
 
+impl SweepArgs {
+    /// The settings: the flags, and with `--randomize` the ranges (`--ranges` file or defaults).
+    pub fn settings(&self) -> anyhow::Result<SweepSettings> {
+        let mut s = SweepSettings::from(self);
+        if self.randomize {
+            s.randomize = Some(match &self.ranges {
+                Some(p) => RandomRanges::load(p)?,
+                None => RandomRanges::default(),
+            });
+        }
+        Ok(s)
+    }
+}
+
 impl From<&SweepArgs> for SweepSettings {
+    /// The flags (without the `--ranges` file: see [`SweepArgs::settings`]).
     fn from(a: &SweepArgs) -> Self {
         SweepSettings {
             config: a.config.clone(),
@@ -70,6 +99,8 @@ impl From<&SweepArgs> for SweepSettings {
             push_ns: a.push_ns,
             push_at: a.push_at,
             threads: a.threads,
+            push_dir: a.push_dir,
+            randomize: a.randomize.then(RandomRanges::default),
         }
     }
 }
@@ -88,7 +119,8 @@ pub fn run(a: SweepArgs) -> anyhow::Result<()> {
             .unwrap_or_else(|_| ProgressStyle::default_bar()),
     );
     pb.enable_steady_tick(std::time::Duration::from_millis(200));
-    let r = sweep_with_progress(&SweepSettings::from(&a), &|n, _| pb.set_position(n as u64));
+    let settings = a.settings()?;
+    let r = sweep_with_progress(&settings, &|n, _| pb.set_position(n as u64));
     pb.finish_and_clear();
     let r = r?;
     if a.json {

@@ -330,6 +330,8 @@ pub struct Runner<'s> {
     stop: &'s (dyn Fn() -> bool + Sync),
     command: Option<&'s SharedCommand>,
     status: Option<&'s crate::control::status::LiveStatus>,
+    #[cfg(feature = "sim")]
+    variation: Option<synergait_sim::perturb::Variation>,
 }
 
 impl std::fmt::Debug for Runner<'_> {
@@ -365,7 +367,17 @@ impl<'s> Runner<'s> {
             stop: &never,
             command: None,
             status: None,
+            #[cfg(feature = "sim")]
+            variation: None,
         }
+    }
+
+    /// Simulation: every robot varied by `v` (robot `r` with seed `v.seed + r`; see
+    /// [`synergait_sim::perturb::Variation`]) before the scenario's perturbations.
+    #[cfg(feature = "sim")]
+    pub fn variation(mut self, v: Option<synergait_sim::perturb::Variation>) -> Self {
+        self.variation = v;
+        self
     }
 
     /// The scenario it runs.

@@ -207,6 +207,12 @@ impl Runner<'_> {
             }
             None => world(&cfg, s.robots)?,
         };
+        if let Some(v) = &self.variation {
+            for r in 0..world.robot_count() {
+                let seeded = synergait_sim::perturb::Variation { seed: v.seed.wrapping_add(r as u64), ..*v };
+                world.apply_variation(r, &seeded).map_err(invalid)?;
+            }
+        }
         let pushes = perturb(s, &mut world)?;
         let n = world.robot_count();
         let mut built = build::generator(&cfg, s.model.as_deref(), n)?;
