@@ -36,10 +36,10 @@ pub enum ImuSource {
 /// Servo model parameters shared by all joints of a robot. `None` keeps the MJCF value.
 ///
 /// `model` picks the servo model (see [`crate::servo`]): `flat` uses `kp`, `kv` and
-/// `torque_limit` as given; `xm430` derives them from the motor ([`MotorParams`]: stall torque and
-/// no-load speed at the supply voltage, the firmware's P gain) and refuses `kp`, `kv` and
-/// `torque_limit` in the file (its `torque_limit` is the motor's current-limit torque, key
-/// `current_limit_torque`). `damping`, `armature` and `friction_loss` set every bus joint's
+/// `torque_limit` as given; `xm430` derives kp and kv from the motor ([`MotorParams`]: stall
+/// torque and no-load speed at the supply voltage, the firmware's P gain) and refuses `kp` and
+/// `kv` in the file; its torque limit is the motor's current-limit torque
+/// (`current_limit_torque`), which `torque_limit` caps further if given. `damping`, `armature` and `friction_loss` set every bus joint's
 /// MJCF `damping`, `armature` and `frictionloss`; with `xm430` the joint damping defaults to 0,
 /// since the motor's back-EMF damping (`kv`) is already the slope of the datasheet's
 /// torque–speed curve.
@@ -51,7 +51,8 @@ pub struct ServoConfig {
     pub kp: Option<f64>,
     /// Derivative gain, N·m·s/rad (position actuator `kv`; flat model).
     pub kv: Option<f64>,
-    /// Symmetric torque limit, N·m (actuator `forcerange`; flat model).
+    /// Symmetric torque limit, N·m (actuator `forcerange`; the xm430 model: a cap on its
+    /// current-limit torque).
     pub torque_limit: Option<f64>,
     /// Maximum setpoint speed, rad/s (the servo's profile velocity); `None` = unlimited.
     pub velocity_limit: Option<f64>,
@@ -229,12 +230,12 @@ fn servo_config(path: &Path, f: &ServoFile) -> Result<ServoConfig> {
             ServoModel::Flat
         }
         "xm430" => {
-            for (k, v) in [("kp", f.kp), ("kv", f.kv), ("torque_limit", f.torque_limit)] {
+            for (k, v) in [("kp", f.kp), ("kv", f.kv)] {
                 if v.is_some() {
                     return Err(field(
                         path,
                         format!("servo.{k}"),
-                        "is a key of `model = \"flat\"`; the xm430 model derives it from the motor (see `position_p_gain`, `stall_torque`, `no_load_speed`, `current_limit_torque`)",
+                        "is a key of `model = \"flat\"`; the xm430 model derives it from the motor (see `position_p_gain`, `stall_torque`, `no_load_speed`)",
                     ));
                 }
             }

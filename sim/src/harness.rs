@@ -105,7 +105,10 @@ impl World {
             for j in &map.joints {
                 let a = j.actuator;
                 let g = match s.model {
-                    ServoModel::Xm430(m) => [m.kp(), m.kv(), m.torque_limit_now()],
+                    ServoModel::Xm430(m) => {
+                        let m = xm430_capped(m, s.torque_limit);
+                        [m.kp(), m.kv(), m.torque_limit_now()]
+                    }
                     ServoModel::Flat => {
                         let kp = s.kp.unwrap_or(model.actuator_gainprm()[a][0]);
                         let kv = s.kv.unwrap_or(-model.actuator_biasprm()[a][2]);
@@ -145,7 +148,7 @@ impl World {
                 cfg.physics_dt,
             );
             let motor = match p.robot.servo.model {
-                ServoModel::Xm430(m) => Some(m),
+                ServoModel::Xm430(m) => Some(xm430_capped(m, p.robot.servo.torque_limit)),
                 ServoModel::Flat => None,
             };
             if let Some(m) = motor {
@@ -449,6 +452,22 @@ impl World {
         Ok(self.robots[index].motor.map_or(ServoModel::Flat, ServoModel::Xm430))
     }
 
+    /// Robot `index`'s servo gains per joint (bus order) as configured (and varied): position
+    /// gain kp (N·m/rad), damping gain kv (N·m·s/rad) and torque limit (N·m), the actuator's
+    /// values while its torque is on.
+    pub fn servo_gains(&self, index: usize) -> Result<&[[f64; 3]]> {
+        self.check(index)?;
+        Ok(&self.robots[index].gains)
+    }
+
+    /// Joint `joint` (bus order) of robot `index`: its MJCF damping (N·m·s/rad), armature
+    /// (kg·m²) and friction loss (N·m); `None` for an unknown joint.
+    pub fn joint_dynamics(&self, index: usize, joint: usize) -> Option<[f64; 3]> {
+        let d = self.robots.get(index)?.map.joints.get(joint)?.dof_adr;
+        let m = self.data.model();
+        Some([m.dof_damping()[d], m.dof_armature()[d], m.dof_frictionloss()[d]])
+    }
+
     /// Robot `index`'s servo saturation since the last reset: per joint (bus order) the control
     /// ticks in which the servo was saturated in at least one physics step (the velocity limit
     /// held the setpoint back, or with the xm430 model the PWM duty was at ±100 %: the joint was
@@ -684,6 +703,14 @@ fn geom_entities(model: &mut MjModel, robots: &[Robot], cfg: &SceneConfig) -> Ve
         }
     }
     entity
+}
+
+/// The xm430 motor `m` with its torque limit capped at `cap` N·m if given.
+fn xm430_capped(m: MotorParams, cap: Option<f64>) -> MotorParams {
+    match cap {
+        Some(c) => MotorParams { torque_limit: Some(m.torque_limit_now().min(c)), ..m },
+        None => m,
+    }
 }
 
 /// Sets dof `d`'s damping (N·m·s/rad), armature (kg·m²) and friction loss (N·m) where given.

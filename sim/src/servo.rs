@@ -50,7 +50,7 @@ pub enum ServoModel {
 /// the no-load speed at a rated voltage; both scale in proportion to the supply voltage (a DC
 /// motor's stall current and no-load speed are proportional to its voltage; the XM430-W350's
 /// figures, 3.8 N·m / 43 rev/min at 11.1 V and 4.1 N·m / 46 rev/min at 12.0 V, agree with that to
-/// 1 %).
+/// 1–1.5 %).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct MotorParams {
     /// Supply voltage, V.
@@ -391,10 +391,14 @@ mod tests {
         assert!((m.kp() - 17.50).abs() < 0.01, "{}", m.kp());
         assert!((m.kv() - 3.8 / 4.503).abs() < 1e-3, "{}", m.kv());
         assert!((m.saturation_error() - 0.2172).abs() < 1e-3, "{}", m.saturation_error());
-        // 12 V: the datasheet's 4.1 N·m and 46 rev/min within 1 %.
+        // 12 V: the datasheet's 4.1 N·m within 1 % and 46 rev/min within 1.5 %.
         let v12 = MotorParams { supply_voltage: 12.0, ..m };
         assert!((v12.stall_torque_now() - 4.1).abs() < 0.041, "{}", v12.stall_torque_now());
-        assert!((v12.no_load_speed_now() - 46.0 * 2.0 * PI / 60.0).abs() < 0.05, "{}", v12.no_load_speed_now());
+        assert!(
+            (v12.no_load_speed_now() - 46.0 * 2.0 * PI / 60.0).abs() < 0.015 * 4.817,
+            "{}",
+            v12.no_load_speed_now()
+        );
     }
 
     #[test]

@@ -24,6 +24,7 @@ mod pattern;
 mod plots;
 mod retarget;
 mod scenes;
+mod servo_model;
 mod sim_coupling;
 mod sim_plot;
 mod sim_sweep;

@@ -1,7 +1,7 @@
 //! `synergait sweep` on short runs (table, totals, JSON), the perturbation flags of
 //! `synergait sim`, and clear errors for bad flag values.
 
-use synergait::scenario::sweep::{sweep, SweepSettings};
+use synergait::scenario::sweep::{sweep, PushDir, RandomRanges, SweepSettings};
 use synergait::scenario::{Perturbations, PushSpec, Scenario};
 use synergait_system_tests::{simulate, Bin, BIN};
 
@@ -164,6 +164,11 @@ fn bad_flag_values_are_clear_errors() {
         (&["sweep", "--trials", "0", "--push-trials", "0"][..], "expected at least one trial"),
         (&["sweep", "--threads", "0"][..], "--threads: expected at least 1, found 0"),
         (
+            &["sweep", "--push-dir", "up"][..],
+            "push direction 'up': expected sideways, left, right, forward, backward or any",
+        ),
+        (&["sweep", "--ranges", "x.toml"][..], "the following required arguments were not provided:\n  --randomize"),
+        (
             &["sweep", "--duration", "4", "--push-at", "9"][..],
             "--push-at: expected seconds in [0, --duration = 4), found 9",
         ),
@@ -173,4 +178,81 @@ fn bad_flag_values_are_clear_errors() {
         assert!(err.contains(want), "{args:?}: {err}");
         assert!(!err.contains("panicked"), "{args:?}: {err}");
     }
+}
+
+#[test]
+fn a_randomized_sweep_records_its_draws_within_the_ranges_and_repeats() {
+    let a = SweepSettings {
+        trials: 2,
+        push_trials: 2,
+        duration: 1.0,
+        push_at: Some(0.5),
+        push_dir: PushDir::Any,
+        randomize: Some(RandomRanges::default()),
+        threads: Some(2),
+        ..SweepSettings::default()
+    };
+    let r = sweep(&a).unwrap();
+    assert_eq!(r, sweep(&a).unwrap(), "deterministic from the seeds");
+    assert_eq!(r.randomize, Some(RandomRanges::default()));
+    for t in &r.trials {
+        let v = t.variation.unwrap_or_else(|| panic!("no variation: {r}"));
+        assert!((0.7..=1.3).contains(&v.kp_scale) && (0.7..=1.3).contains(&v.damping_scale), "{v:?}");
+        assert!((0.7..=1.3).contains(&v.armature_scale) && v.link_mass_spread == 0.1, "{v:?}");
+        assert!((0.0..=0.3).contains(&v.payload_kg) && v.com_offset_m.iter().all(|c| c.abs() <= 0.01), "{v:?}");
+        assert!(v.latency_ticks.is_some_and(|l| (1..=3).contains(&l)), "{v:?}");
+        assert!(v.supply_voltage.is_some_and(|u| (10.5..=12.5).contains(&u)), "{v:?}");
+        let imu = v.imu.unwrap();
+        assert!(imu.gyro_bias_rad_s.iter().all(|b| b.abs() <= 0.02) && imu.gyro_noise_rad_s == 0.01, "{imu:?}");
+        assert!(t.friction.is_some_and(|f| (0.4..=1.2).contains(&f)), "{t:?}");
+    }
+    let (a0, a1) = (r.trials[0].variation.unwrap(), r.trials[1].variation.unwrap());
+    assert_ne!(a0.kp_scale, a1.kp_scale, "each trial draws its own");
+    let dirs: Vec<f64> = r.trials[2..].iter().map(|t| t.push_dir_deg.unwrap()).collect();
+    assert!(dirs.iter().all(|d| (-180.0..180.0).contains(d)) && dirs[0] != dirs[1], "{dirs:?}");
+    assert!(r.trials[2..].iter().all(|t| t.push == Some("any")));
+}
+
+#[test]
+fn a_backward_push_throws_the_robot_back_and_a_forward_one_ahead() {
+    let run = |d: PushDir| {
+        let a = SweepSettings {
+            trials: 0,
+            push_trials: 1,
+            duration: 1.5,
+            push_at: Some(0.5),
+            push_ns: 6.0,
+            push_dir: d,
+            ..SweepSettings::default()
+        };
+        sweep(&a).unwrap()
+    };
+    let (back, ahead) = (run(PushDir::Backward), run(PushDir::Forward));
+    assert_eq!((back.trials[0].push, back.trials[0].push_dir_deg), (Some("backward"), Some(180.0)));
+    assert!(back.trials[0].distance_m < -0.05, "{back}");
+    assert!(ahead.trials[0].distance_m > 0.05, "{ahead}");
+    assert!(back.trials[0].lateral_drift_m.abs() < 0.05, "straight back: {back}");
+}
+
+#[test]
+fn the_randomized_table_shows_the_draws_and_a_ranges_file_sets_them() {
+    let dir = tempfile::tempdir().unwrap();
+    let f = dir.path().join("ranges.toml");
+    std::fs::write(&f, "[randomize]\nkp = 0.0\nlatency_ticks = [2, 2]\nsupply_voltage = [12.0, 12.0]\n").unwrap();
+    let f = f.to_str().unwrap();
+    let args = ["sweep", "--randomize", "--ranges", f, "--trials", "1", "--push-trials", "1", "--push-dir", "backward"];
+    let (ok, out, err) = run(&[&args[..], &["--duration", "1", "--push-at", "0.5"]].concat());
+    assert!(ok, "{err}");
+    let lines: Vec<Vec<&str>> = out.lines().map(|l| l.split_whitespace().collect()).collect();
+    assert_eq!(&lines[0][11..], ["kp", "damp", "arm", "load", "com_mm", "lat", "volt"], "{out}");
+    assert_eq!((lines[1][11], lines[1][16], lines[1][17]), ("1.00", "2", "12.00"), "{out}");
+    assert_eq!((lines[2][0], lines[2][4]), ("push", "backward"), "{out}");
+    std::fs::write(dir.path().join("bad.toml"), "[randomize]\nkp = 2.0\n").unwrap();
+    let bad = dir.path().join("bad.toml");
+    let (ok, _, err) = run(&["sweep", "--randomize", "--ranges", bad.to_str().unwrap(), "--duration", "1"]);
+    assert!(!ok && err.contains("bad.toml: randomize.kp: expected a fraction in [0, 0.9), found 2"), "{err}");
+    std::fs::write(dir.path().join("typo.toml"), "[randomize]\nkpp = 0.1\n").unwrap();
+    let typo = dir.path().join("typo.toml");
+    let (ok, _, err) = run(&["sweep", "--randomize", "--ranges", typo.to_str().unwrap(), "--duration", "1"]);
+    assert!(!ok && err.contains("typo.toml") && err.contains("kpp"), "{err}");
 }
