@@ -131,7 +131,7 @@ pub enum DemoError {
         found: usize,
     },
     /// The joint set asks for joints the skeleton does not have.
-    #[error("{}: skeleton (family `{family}`) cannot fill joint set `{joint_set}`: missing joint(s) {}; names tried: {}", .file.display(), .missing.join(", "), fmt_tried(.tried))]
+    #[error("{}: skeleton (family `{family}`) cannot fill joint set `{joint_set}`: missing joint(s) {}; names tried: {}; the skeleton's shape (legs, spine, arms) did not give them either: name them in a joint-set file's alias table ([[family]] with detect and map)", .file.display(), .missing.join(", "), fmt_tried(.tried))]
     MissingJoints {
         /// The file.
         file: PathBuf,

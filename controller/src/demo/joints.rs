@@ -4,6 +4,8 @@
 
 use super::bvh::{normalize_name, Bvh};
 use super::error::DemoError;
+use super::names::alias_matches;
+use nalgebra::Vector3;
 use serde::Deserialize;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -72,13 +74,30 @@ pub struct JointSet {
     pub families: Vec<Family>,
 }
 
+/// How one joint of a set was found in a BVH skeleton.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum MappedBy {
+    /// By a name in the family's alias list.
+    Alias,
+    /// By the skeleton's shape ([`super::structure`]): no alias matched.
+    Structure,
+    /// Not in the skeleton: filled with the identity rotation (`if_missing = "identity"`).
+    Identity,
+}
+
 /// The result of mapping a joint set onto a BVH skeleton.
 #[derive(Debug, Clone, PartialEq)]
 pub struct JointMapping {
-    /// Detected family name.
+    /// Family whose aliases were used (the detected one, or the catch-all family when that
+    /// maps more of the skeleton).
     pub family: String,
     /// Per joint-set joint: the BVH joint index used, or `None` (identity fill).
     pub bvh_joint: Vec<Option<usize>>,
+    /// Per joint-set joint: how it was found.
+    pub by: Vec<MappedBy>,
+    /// The family detected from the skeleton's names, when its aliases left joints unmapped and
+    /// the catch-all family was used instead.
+    pub fallback_from: Option<String>,
 }
 
 impl JointSet {
@@ -151,33 +170,108 @@ impl JointSet {
         })
     }
 
-    /// Map the set onto `bvh`. `strict` treats `if_missing = "identity"` joints as required.
-    /// `file` is for error messages.
+    /// Map the set onto `bvh` (Y up). `strict` treats `if_missing = "identity"` joints as
+    /// required. `file` is for error messages. See [`JointSet::map_bvh_up`].
     pub fn map_bvh(&self, bvh: &Bvh, strict: bool, file: &Path) -> Result<JointMapping, DemoError> {
-        let empty =
-            Family { name: "<none>".into(), detect: vec![], detect_offsets: BTreeMap::new(), map: BTreeMap::new() };
-        let fam = self.detect_family(bvh).unwrap_or(&empty);
+        self.map_bvh_up(bvh, strict, &Vector3::y(), file)
+    }
+
+    /// The aliases of `fam` matched against `bvh`: per joint the file joint found (names compared
+    /// with [`alias_matches`], an exact name first), each file joint used once.
+    fn by_names(&self, fam: &Family, bvh: &Bvh) -> Vec<Option<usize>> {
         let mut used: Vec<usize> = Vec::new();
         let mut out = Vec::with_capacity(self.joints.len());
-        let mut missing = Vec::new();
-        let mut tried = Vec::new();
         for j in &self.joints {
-            let names = fam.map.get(&j.name).cloned().unwrap_or_default();
-            let found = names.iter().filter_map(|n| bvh.find(n)).find(|i| !used.contains(i));
-            match found {
-                Some(i) => {
-                    used.push(i);
-                    out.push(Some(i));
-                }
-                None => {
-                    if j.if_missing == IfMissing::Identity && !strict {
-                        out.push(None);
-                    } else {
-                        missing.push(j.name.clone());
-                        tried.push((j.name.clone(), names));
-                        out.push(None);
+            let names = fam.map.get(&j.name).map(Vec::as_slice).unwrap_or_default();
+            let found = names.iter().find_map(|n| {
+                bvh.find(n).filter(|i| !used.contains(i)).or_else(|| {
+                    (0..bvh.joints.len()).find(|i| !used.contains(i) && alias_matches(n, &bvh.joints[*i].name))
+                })
+            });
+            if let Some(i) = found {
+                used.push(i);
+            }
+            out.push(found);
+        }
+        out
+    }
+
+    /// Map the set onto `bvh`, whose vertical axis is `up`: names first (the detected family's
+    /// aliases, or the catch-all family's when those map more joints), then the skeleton's
+    /// structure ([`super::structure::guess`], for joints named like the paper's set) for the
+    /// joints no alias found, then identity for `if_missing = "identity"` joints (unless
+    /// `strict`). Joints still unmapped are a [`DemoError::MissingJoints`] naming each and the
+    /// aliases tried. `file` is for error messages.
+    pub fn map_bvh_up(
+        &self,
+        bvh: &Bvh,
+        strict: bool,
+        up: &Vector3<f64>,
+        file: &Path,
+    ) -> Result<JointMapping, DemoError> {
+        let empty =
+            Family { name: "<none>".into(), detect: vec![], detect_offsets: BTreeMap::new(), map: BTreeMap::new() };
+        let detected = self.detect_family(bvh).unwrap_or(&empty);
+        let mut fam = detected;
+        let mut found = self.by_names(fam, bvh);
+        let mut fallback_from = None;
+        let required_missing = |f: &[Option<usize>]| {
+            self.joints.iter().zip(f).filter(|(j, b)| b.is_none() && j.if_missing == IfMissing::Error).count()
+        };
+        if found.iter().any(Option::is_none) {
+            if let Some(catch_all) = self.families.iter().rev().find(|f| f.detect.is_empty() && f.detect_offsets.is_empty())
+            {
+                if catch_all.name != fam.name {
+                    let alt = self.by_names(catch_all, bvh);
+                    let key = |f: &[Option<usize>]| (required_missing(f), f.iter().filter(|b| b.is_none()).count());
+                    if key(&alt) < key(&found) {
+                        fallback_from = Some(fam.name.clone());
+                        fam = catch_all;
+                        found = alt;
                     }
                 }
+            }
+        }
+        let mut by: Vec<MappedBy> = found.iter().map(|_| MappedBy::Alias).collect();
+        if found.iter().any(Option::is_none) {
+            let shape = super::structure::guess(bvh, up);
+            let role = |k: usize| shape.get(self.joints[k].name.as_str()).copied();
+            for k in 0..self.joints.len() {
+                if found[k].is_some() {
+                    continue;
+                }
+                let Some(b) = role(k) else { continue };
+                match found.iter().position(|x| *x == Some(b)) {
+                    None => {
+                        found[k] = Some(b);
+                        by[k] = MappedBy::Structure;
+                    }
+                    // A required joint's bone taken by an optional one (a single torso joint
+                    // named `Chest`): the required joint gets it, the optional one its own
+                    // structural bone if free, else nothing.
+                    Some(o)
+                        if self.joints[k].if_missing == IfMissing::Error
+                            && self.joints[o].if_missing == IfMissing::Identity =>
+                    {
+                        found[k] = Some(b);
+                        by[k] = MappedBy::Structure;
+                        found[o] = role(o).filter(|r| *r != b && !found.contains(&Some(*r)));
+                        by[o] = MappedBy::Structure;
+                    }
+                    Some(_) => {}
+                }
+            }
+        }
+        let mut missing = Vec::new();
+        let mut tried = Vec::new();
+        for (k, j) in self.joints.iter().enumerate() {
+            if found[k].is_some() {
+                continue;
+            }
+            by[k] = MappedBy::Identity;
+            if j.if_missing == IfMissing::Error || strict {
+                missing.push(j.name.clone());
+                tried.push((j.name.clone(), fam.map.get(&j.name).cloned().unwrap_or_default()));
             }
         }
         if !missing.is_empty() {
@@ -189,7 +283,7 @@ impl JointSet {
                 tried,
             });
         }
-        Ok(JointMapping { family: fam.name.clone(), bvh_joint: out })
+        Ok(JointMapping { family: fam.name.clone(), bvh_joint: found, by, fallback_from })
     }
 }
 

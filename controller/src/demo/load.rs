@@ -3,7 +3,7 @@
 use super::bvh::Bvh;
 use super::csv::parse_csv;
 use super::error::DemoError;
-use super::joints::{JointMapping, JointSet};
+use super::joints::{JointMapping, JointSet, MappedBy};
 use super::rotation::{continuous_rotvecs, remove_heading, Axis};
 use super::signal::{average_cycles, detect_cycles, resample, CycleOptions, Cycles};
 use super::DataMatrix;
@@ -98,6 +98,15 @@ pub struct SourceInfo {
     pub joint_sources: Vec<(String, Option<String>)>,
     /// Joints filled with the identity rotation because the file lacks them.
     pub filled_identity: Vec<String>,
+    /// BVH: per joint-set joint, how it was found (alias, skeleton structure, identity fill).
+    /// CSV: every column by name.
+    pub mapped_by: Vec<(String, MappedBy)>,
+    /// BVH: the family detected by name whose aliases mapped fewer joints than the catch-all
+    /// family's, which was used instead (`family` is then the catch-all).
+    pub family_fallback_from: Option<String>,
+    /// Things the loader accepted but the user should know (a frame count one off its header,
+    /// joints mapped by structure, cycles dropped); the command-line tools print them.
+    pub warnings: Vec<String>,
     /// Whether a T-pose frame 0 was dropped.
     pub tpose_dropped: bool,
     /// Frame rate of the file, Hz (BVH: 1 / `Frame Time:`, snapped to a whole number of Hz
@@ -301,8 +310,8 @@ fn detect_units(bvh: &Bvh, set: &JointSet, map: &JointMapping) -> (f64, String) 
 pub fn from_bvh(bvh: &Bvh, file: &Path, opts: &LoadOptions) -> Result<Demonstration, DemoError> {
     check_opts(file, opts)?;
     let set = &opts.joint_set;
-    let map = set.map_bvh(bvh, opts.strict, file)?;
     let up = opts.up_axis.unit();
+    let map = set.map_bvh_up(bvh, opts.strict, &up, file)?;
     let n = bvh.frames();
     if n < 2 {
         return Err(DemoError::TooFewFrames { file: file.to_path_buf(), found: n });
@@ -366,6 +375,28 @@ pub fn from_bvh(bvh: &Bvh, file: &Path, opts: &LoadOptions) -> Result<Demonstrat
         .map(|(s, b)| (s.name.clone(), b.map(|b| bvh.joints[b].name.clone())))
         .collect::<Vec<_>>();
     let filled_identity = joint_sources.iter().filter(|(_, b)| b.is_none()).map(|(j, _)| j.clone()).collect();
+    let mapped_by: Vec<(String, MappedBy)> = set.joints.iter().zip(&map.by).map(|(j, b)| (j.name.clone(), *b)).collect();
+    let mut warnings = Vec::new();
+    let by_shape: Vec<String> = joint_sources
+        .iter()
+        .zip(&map.by)
+        .filter(|(_, b)| **b == MappedBy::Structure)
+        .filter_map(|((j, s), _)| s.as_ref().map(|s| format!("{j} = {s}")))
+        .collect();
+    if !by_shape.is_empty() {
+        warnings.push(format!(
+            "{}: joint names not in the alias table; mapped by the skeleton's shape: {} (a joint-set file's [[family]] alias table overrides this)",
+            file.display(),
+            by_shape.join(", ")
+        ));
+    }
+    if let Some(f) = &map.fallback_from {
+        warnings.push(format!(
+            "{}: the skeleton looks like family `{f}` by its names but that family's aliases do not map it; used family `{}`",
+            file.display(),
+            map.family
+        ));
+    }
     Ok(Demonstration {
         source: file.to_path_buf(),
         clip: DataMatrix {
@@ -383,6 +414,9 @@ pub fn from_bvh(bvh: &Bvh, file: &Path, opts: &LoadOptions) -> Result<Demonstrat
             family: Some(map.family.clone()),
             joint_sources,
             filled_identity,
+            mapped_by,
+            family_fallback_from: map.fallback_from.clone(),
+            warnings,
             tpose_dropped: drop,
             source_rate_hz: src_rate,
             source_frames: n,
@@ -421,6 +455,9 @@ pub fn load_csv_str(text: &str, file: &Path, opts: &LoadOptions) -> Result<Demon
             family: None,
             joint_sources: log.columns.iter().map(|c| (c.clone(), Some(c.clone()))).collect(),
             filled_identity: vec![],
+            mapped_by: log.columns.iter().map(|c| (c.clone(), MappedBy::Alias)).collect(),
+            family_fallback_from: None,
+            warnings: vec![],
             tpose_dropped: false,
             source_rate_hz: (log.times.len() - 1) as f64 / span,
             source_frames: log.times.len(),

@@ -26,12 +26,14 @@ pub mod error;
 pub mod joints;
 pub mod load;
 pub mod matrix;
+pub mod names;
 pub mod retarget;
 pub mod rotation;
 pub mod signal;
+pub mod structure;
 
 pub use error::DemoError;
-pub use joints::{IfMissing, JointSet, JointSpec};
+pub use joints::{IfMissing, JointSet, JointSpec, MappedBy};
 pub use load::{
     load, load_bvh_str, load_csv_str, Demonstration, LoadOptions, SourceFormat, SourceInfo, TposeMode, Units,
 };

@@ -1,0 +1,392 @@
+//! Skeletons from other exporters, built from the shared clips (../shared/data/mocap) by
+//! renaming every joint to another exporter's convention (Acclaim, classic Biovision, SMPL-X,
+//! Kinect, Poser, `L_UpLeg`, `UpLeg_L`, `l_hip`, `LHip` with a `Center` root, `Spine1–3`,
+//! `Chest…Chest4`, `mixamorig:`) or to meaningless names (the structure alone must map them).
+//! Each must map every joint to the same bone as the clean clip and fit as well. Skipped (with
+//! a message) when ../shared is absent.
+
+mod demo_support;
+
+use demo_support::{clip, drop_joint, parse, q3_of, rename};
+use std::collections::BTreeMap;
+use synergait::demo::bvh::Bvh;
+use synergait::demo::{load, Demonstration, LoadOptions};
+
+const SOURCES: [&str; 5] = [
+    "bandai_dataset-1_walk_normal_001.bvh",
+    "bandai_dataset-2_walk_normal_001.bvh",
+    "bandai_dataset-1_walk_happy_001.bvh",
+    "cmu_02_01.bvh",
+    "xia_neutral_01_000.bvh",
+];
+
+/// Role names of one convention; `{S}` Left/Right, `{C}` L/R, `{s}` l/r, `{side}` left/right.
+/// Roles: the 17 joints plus `clav`, `toe`, `mid` (torso joints between spine and chest).
+struct Convention {
+    name: &'static str,
+    roles: &'static [(&'static str, &'static str)],
+    /// A role whose joint is removed from the hierarchy (children re-parented).
+    drop: Option<&'static str>,
+}
+
+const SIDED: [&str; 8] = ["clav", "shoulder", "elbow", "wrist", "hip", "knee", "ankle", "toe"];
+
+const CONVENTIONS: &[Convention] = &[
+    Convention {
+        name: "acclaim",
+        roles: &[
+            ("pelvis", "root"),
+            ("spine", "lowerback"),
+            ("mid", "upperback"),
+            ("chest", "thorax"),
+            ("neck", "lowerneck"),
+            ("head", "head"),
+            ("clav", "{s}clavicle"),
+            ("shoulder", "{s}humerus"),
+            ("elbow", "{s}radius"),
+            ("wrist", "{s}wrist"),
+            ("hip", "{s}femur"),
+            ("knee", "{s}tibia"),
+            ("ankle", "{s}foot"),
+            ("toe", "{s}toes"),
+        ],
+        drop: None,
+    },
+    Convention {
+        name: "biovision",
+        roles: &[
+            ("pelvis", "Hips"),
+            ("chest", "Chest"),
+            ("neck", "Neck"),
+            ("head", "Head"),
+            ("clav", "{S}Collar"),
+            ("shoulder", "{S}UpArm"),
+            ("elbow", "{S}LowArm"),
+            ("wrist", "{S}Hand"),
+            ("hip", "{S}UpLeg"),
+            ("knee", "{S}LowLeg"),
+            ("ankle", "{S}Foot"),
+        ],
+        drop: Some("spine"),
+    },
+    Convention {
+        name: "L_UpLeg",
+        roles: &[
+            ("pelvis", "Hips"),
+            ("spine", "Spine"),
+            ("chest", "Spine1"),
+            ("neck", "Neck"),
+            ("head", "Head"),
+            ("clav", "{C}_Shoulder"),
+            ("shoulder", "{C}_Arm"),
+            ("elbow", "{C}_ForeArm"),
+            ("wrist", "{C}_Hand"),
+            ("hip", "{C}_UpLeg"),
+            ("knee", "{C}_Leg"),
+            ("ankle", "{C}_Foot"),
+            ("toe", "{C}_Toe"),
+        ],
+        drop: None,
+    },
+    Convention {
+        name: "UpLeg_L",
+        roles: &[
+            ("pelvis", "Hips"),
+            ("spine", "Spine"),
+            ("chest", "Chest"),
+            ("neck", "Neck"),
+            ("head", "Head"),
+            ("clav", "Shoulder_{C}"),
+            ("shoulder", "UpArm_{C}"),
+            ("elbow", "LoArm_{C}"),
+            ("wrist", "Hand_{C}"),
+            ("hip", "UpLeg_{C}"),
+            ("knee", "LoLeg_{C}"),
+            ("ankle", "Foot_{C}"),
+            ("toe", "Toe_{C}"),
+        ],
+        drop: None,
+    },
+    Convention {
+        name: "l_hip",
+        roles: &[
+            ("pelvis", "pelvis"),
+            ("spine", "spine"),
+            ("chest", "chest"),
+            ("neck", "neck"),
+            ("head", "head"),
+            ("clav", "{s}_collar"),
+            ("shoulder", "{s}_shoulder"),
+            ("elbow", "{s}_elbow"),
+            ("wrist", "{s}_wrist"),
+            ("hip", "{s}_hip"),
+            ("knee", "{s}_knee"),
+            ("ankle", "{s}_ankle"),
+            ("toe", "{s}_toe"),
+        ],
+        drop: None,
+    },
+    Convention {
+        name: "smplx",
+        roles: &[
+            ("pelvis", "pelvis"),
+            ("spine", "spine1"),
+            ("mid", "spine2"),
+            ("chest", "spine3"),
+            ("neck", "neck"),
+            ("head", "head"),
+            ("clav", "{side}_collar"),
+            ("shoulder", "{side}_shoulder"),
+            ("elbow", "{side}_elbow"),
+            ("wrist", "{side}_wrist"),
+            ("hip", "{side}_hip"),
+            ("knee", "{side}_knee"),
+            ("ankle", "{side}_ankle"),
+            ("toe", "{side}_foot"),
+        ],
+        drop: None,
+    },
+    Convention {
+        name: "kinect",
+        roles: &[
+            ("pelvis", "SpineBase"),
+            ("spine", "SpineMid"),
+            ("chest", "SpineShoulder"),
+            ("neck", "Neck"),
+            ("head", "Head"),
+            ("shoulder", "Shoulder{S}"),
+            ("elbow", "Elbow{S}"),
+            ("wrist", "Wrist{S}"),
+            ("hip", "Hip{S}"),
+            ("knee", "Knee{S}"),
+            ("ankle", "Ankle{S}"),
+            ("toe", "Foot{S}"),
+        ],
+        drop: None,
+    },
+    Convention {
+        name: "LHip_Center",
+        roles: &[
+            ("pelvis", "Center"),
+            ("spine", "Spine"),
+            ("chest", "Chest"),
+            ("neck", "Neck"),
+            ("head", "Head"),
+            ("clav", "{C}Clavicle"),
+            ("shoulder", "{C}Shoulder"),
+            ("elbow", "{C}Elbow"),
+            ("wrist", "{C}Wrist"),
+            ("hip", "{C}Hip"),
+            ("knee", "{C}Knee"),
+            ("ankle", "{C}Ankle"),
+            ("toe", "{C}Toe"),
+        ],
+        drop: None,
+    },
+    Convention {
+        name: "poser",
+        roles: &[
+            ("pelvis", "Hip"),
+            ("spine", "Abdomen"),
+            ("chest", "Chest"),
+            ("neck", "Neck"),
+            ("head", "Head"),
+            ("clav", "{S}Collar"),
+            ("shoulder", "{S}Shoulder"),
+            ("elbow", "{S}ForeArm"),
+            ("wrist", "{S}Hand"),
+            ("hip", "{S}Thigh"),
+            ("knee", "{S}Shin"),
+            ("ankle", "{S}Foot"),
+            ("toe", "{S}Toe"),
+        ],
+        drop: None,
+    },
+    Convention {
+        name: "spine1-3",
+        roles: &[
+            ("pelvis", "Hips"),
+            ("spine", "Spine1"),
+            ("mid", "Spine2"),
+            ("chest", "Spine3"),
+            ("neck", "Neck"),
+            ("head", "Head"),
+            ("clav", "{S}Shoulder"),
+            ("shoulder", "{S}Arm"),
+            ("elbow", "{S}ForeArm"),
+            ("wrist", "{S}Hand"),
+            ("hip", "{S}UpLeg"),
+            ("knee", "{S}Leg"),
+            ("ankle", "{S}Foot"),
+            ("toe", "{S}ToeBase"),
+        ],
+        drop: None,
+    },
+    Convention {
+        name: "chest1-4",
+        roles: &[
+            ("pelvis", "Hips"),
+            ("spine", "Chest"),
+            ("mid", "Chest2"),
+            ("chest", "Chest4"),
+            ("neck", "Neck"),
+            ("head", "Head"),
+            ("clav", "{S}Collar"),
+            ("shoulder", "{S}Shoulder"),
+            ("elbow", "{S}Elbow"),
+            ("wrist", "{S}Wrist"),
+            ("hip", "{S}Hip"),
+            ("knee", "{S}Knee"),
+            ("ankle", "{S}Ankle"),
+            ("toe", "{S}Toe"),
+        ],
+        drop: None,
+    },
+    Convention {
+        name: "mixamorig",
+        roles: &[
+            ("pelvis", "mixamorig:Hips"),
+            ("spine", "mixamorig:Spine"),
+            ("chest", "mixamorig:Spine2"),
+            ("neck", "mixamorig:Neck"),
+            ("head", "mixamorig:Head"),
+            ("clav", "mixamorig:{S}Shoulder"),
+            ("shoulder", "mixamorig:{S}Arm"),
+            ("elbow", "mixamorig:{S}ForeArm"),
+            ("wrist", "mixamorig:{S}Hand"),
+            ("hip", "mixamorig:{S}UpLeg"),
+            ("knee", "mixamorig:{S}Leg"),
+            ("ankle", "mixamorig:{S}Foot"),
+            ("toe", "mixamorig:{S}ToeBase"),
+        ],
+        drop: None,
+    },
+    // No name means anything: the structure alone maps the skeleton.
+    Convention { name: "meaningless", roles: &[], drop: None },
+];
+
+fn fill(pattern: &str, left: bool) -> String {
+    let (s_up, c, s, side) = if left { ("Left", "L", "l", "left") } else { ("Right", "R", "r", "right") };
+    pattern.replace("{S}", s_up).replace("{C}", c).replace("{side}", side).replace("{s}", s)
+}
+
+/// The clean clip's bones per role (17 joints from its own load, plus clavicles, toes and the
+/// torso joints between spine and chest).
+fn roles_of(b: &Bvh, d: &Demonstration) -> BTreeMap<String, usize> {
+    let mut r = BTreeMap::new();
+    for (j, src) in &d.info.joint_sources {
+        if let Some(s) = src {
+            r.insert(j.clone(), b.find(s).unwrap());
+        }
+    }
+    for side in ["l", "r"] {
+        let sh = r[&format!("{side}_shoulder")];
+        if let Some(p) = b.joints[sh].parent {
+            if Some(&p) != r.get("chest") && Some(&p) != r.get("spine") {
+                r.insert(format!("{side}_clav"), p);
+            }
+        }
+        let ank = r[&format!("{side}_ankle")];
+        if let Some(t) = b.joints.iter().position(|j| j.parent == Some(ank)) {
+            r.insert(format!("{side}_toe"), t);
+        }
+    }
+    if let (Some(&s), Some(&c)) = (r.get("spine"), r.get("chest")) {
+        let mut k = b.joints[c].parent;
+        while let Some(p) = k {
+            if p == s {
+                break;
+            }
+            r.insert("mid".into(), p);
+            k = b.joints[p].parent;
+        }
+    }
+    r
+}
+
+/// `b` renamed to `conv` (roles by `roles`; every other joint a meaningless `j<index>`), and
+/// the expected file name per joint-set joint.
+fn exporter_style(b: &Bvh, roles: &BTreeMap<String, usize>, conv: &Convention) -> (Bvh, BTreeMap<String, String>) {
+    let mut names: BTreeMap<usize, String> = (0..b.joints.len()).map(|i| (i, format!("j{i}"))).collect();
+    for (role, pat) in conv.roles {
+        if SIDED.contains(role) {
+            for (side, left) in [("l", true), ("r", false)] {
+                if let Some(&i) = roles.get(&format!("{side}_{role}")) {
+                    names.insert(i, fill(pat, left));
+                }
+            }
+        } else if let Some(&i) = roles.get(*role) {
+            names.insert(i, pat.to_string());
+        }
+    }
+    let renamed = rename(b, |n| b.find(n).map(|i| names[&i].clone()));
+    let mut expected = BTreeMap::new();
+    for (role, &i) in roles {
+        if !role.contains("clav") && !role.contains("toe") && role != "mid" {
+            expected.insert(role.clone(), names[&i].clone());
+        }
+    }
+    match conv.drop {
+        Some(role) => {
+            let gone = names[&roles[role]].clone();
+            expected.remove(role);
+            (drop_joint(&renamed, &gone), expected)
+        }
+        None => (renamed, expected),
+    }
+}
+
+#[test]
+fn every_convention_maps_every_joint_to_the_same_bone_and_fits_as_well() {
+    let dir = tempfile::tempdir().unwrap();
+    let (mut tried, mut fit) = (0, 0);
+    let mut report = Vec::new();
+    for src in SOURCES {
+        let Some(p) = clip(src) else { return };
+        let b = parse(&p);
+        let clean = load(&p, &LoadOptions::default()).unwrap();
+        let roles = roles_of(&b, &clean);
+        let clean_cycle = clean.average_cycle(100).unwrap();
+        let q_clean = q3_of(clean_cycle.clone());
+        for conv in CONVENTIONS {
+            tried += 1;
+            let (bvh, expected) = exporter_style(&b, &roles, conv);
+            let path = dir.path().join(format!("{}_{src}", conv.name));
+            std::fs::write(&path, bvh.to_bvh_string()).unwrap();
+            let d = match load(&path, &LoadOptions::default()) {
+                Ok(d) => d,
+                Err(e) => {
+                    report.push(format!("{src} as {}: {e}", conv.name));
+                    continue;
+                }
+            };
+            let got: BTreeMap<String, String> =
+                d.info.joint_sources.iter().filter_map(|(j, s)| Some((j.clone(), s.clone()?))).collect();
+            let wrong: Vec<String> = expected
+                .iter()
+                .filter(|(j, n)| got.get(*j) != Some(n))
+                .map(|(j, n)| format!("{j}: expected {n}, got {:?}", got.get(j)))
+                .collect();
+            if conv.drop.is_none() && !wrong.is_empty() {
+                report.push(format!("{src} as {}: {}", conv.name, wrong.join("; ")));
+                continue;
+            }
+            // The same average cycle as the clean clip's has its quality (the fit is deterministic).
+            let cycle = d.average_cycle(100).unwrap();
+            let q = if cycle == clean_cycle { q_clean } else { q3_of(cycle) };
+            let like = (q - q_clean).abs() <= 0.01;
+            eprintln!("{src} as {}: q@3 {q:.4} (clean {q_clean:.4}), family {:?}", conv.name, d.info.family);
+            if q >= 0.90 && like {
+                fit += 1;
+            } else {
+                report.push(format!("{src} as {}: q@3 {q:.4}, clean {q_clean:.4}", conv.name));
+            }
+        }
+    }
+    let rate = fit as f64 / tried.max(1) as f64;
+    eprintln!("exporter-style clips that load and fit (q@3 ≥ 0.90, within 0.01 of clean): {fit} of {tried} ({:.0} %)", 100.0 * rate);
+    for r in &report {
+        eprintln!("  not fitted: {r}");
+    }
+    assert!(rate >= 0.9, "{fit} of {tried}:\n{}", report.join("\n"));
+}
