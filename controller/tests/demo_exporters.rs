@@ -9,8 +9,10 @@ mod demo_support;
 
 use demo_support::{clip, drop_joint, parse, q3_of, rename};
 use std::collections::BTreeMap;
+use std::path::Path;
 use synergait::demo::bvh::Bvh;
-use synergait::demo::{load, Demonstration, LoadOptions};
+use synergait::demo::joints::Family;
+use synergait::demo::{load, load_bvh_str, Demonstration, LoadOptions, MappedBy};
 
 const SOURCES: [&str; 5] = [
     "bandai_dataset-1_walk_normal_001.bvh",
@@ -389,4 +391,95 @@ fn every_convention_maps_every_joint_to_the_same_bone_and_fits_as_well() {
         eprintln!("  not fitted: {r}");
     }
     assert!(rate >= 0.9, "{fit} of {tried}:\n{}", report.join("\n"));
+}
+
+const ALL_SHARED: [&str; 12] = [
+    "bandai_dataset-1_walk_angry_001.bvh",
+    "bandai_dataset-1_walk_happy_001.bvh",
+    "bandai_dataset-1_walk_normal_001.bvh",
+    "bandai_dataset-1_walk_not-confident_001.bvh",
+    "bandai_dataset-1_walk_sad_001.bvh",
+    "bandai_dataset-2_walk-turn-left_normal_001.bvh",
+    "bandai_dataset-2_walk-turn-right_normal_001.bvh",
+    "bandai_dataset-2_walk_normal_001.bvh",
+    "cmu_02_01.bvh",
+    "cmu_131_01.bvh",
+    "xia_neutral_01_000.bvh",
+    "xia_strutting_01_000.bvh",
+];
+
+fn meaningless(b: &Bvh) -> Bvh {
+    rename(b, |n| b.find(n).map(|i| format!("j{i}")))
+}
+
+#[test]
+fn the_structure_alone_finds_the_bones_the_names_find_on_every_shared_clip() {
+    for src in ALL_SHARED {
+        let Some(p) = clip(src) else { return };
+        let b = parse(&p);
+        let clean = load(&p, &LoadOptions::default()).unwrap();
+        let text = meaningless(&b).to_bvh_string();
+        let d = load_bvh_str(&text, Path::new("anonymous.bvh"), &LoadOptions::default()).unwrap();
+        for ((j, want), (_, got)) in clean.info.joint_sources.iter().zip(&d.info.joint_sources) {
+            let want = want.as_ref().map(|w| format!("j{}", b.find(w).unwrap()));
+            assert_eq!(got, &want, "{src}: {j}");
+        }
+        assert!(d.info.mapped_by.iter().all(|(_, by)| *by == MappedBy::Structure), "{src}: {:?}", d.info.mapped_by);
+        assert!(d.info.warnings.iter().any(|w| w.contains("mapped by the skeleton's shape")), "{:?}", d.info.warnings);
+    }
+}
+
+#[test]
+fn an_alias_table_overrides_the_structure() {
+    let Some(p) = clip("cmu_02_01.bvh") else { return };
+    let b = meaningless(&parse(&p));
+    let mut opts = LoadOptions::default();
+    // j17 is the clavicle (`LeftShoulder`); the structure would take the upper arm (j18).
+    let mine = Family {
+        name: "mine".into(),
+        detect: vec!["j0".into(), "j17".into()],
+        detect_offsets: Default::default(),
+        map: [("l_shoulder".to_string(), vec!["j17".to_string()])].into_iter().collect(),
+    };
+    opts.joint_set.families.insert(0, mine);
+    let d = load_bvh_str(&b.to_bvh_string(), Path::new("anonymous.bvh"), &opts).unwrap();
+    assert_eq!(d.info.family.as_deref(), Some("mine"));
+    let at = |j: &str| d.info.joint_sources.iter().position(|(n, _)| n == j).unwrap();
+    assert_eq!(d.info.joint_sources[at("l_shoulder")].1.as_deref(), Some("j17"));
+    assert_eq!(d.info.mapped_by[at("l_shoulder")].1, MappedBy::Alias);
+    assert_eq!(d.info.joint_sources[at("r_shoulder")].1.as_deref(), Some("j25"));
+    assert_eq!(d.info.mapped_by[at("r_shoulder")].1, MappedBy::Structure);
+}
+
+#[test]
+fn a_family_that_rejects_some_joints_falls_back_to_the_catch_all_family() {
+    let Some(p) = clip("cmu_02_01.bvh") else { return };
+    let b = parse(&p);
+    // CMU MotionBuilder names, but the hands called `…Wrist`: the CMU family has no alias for them.
+    let b = rename(&b, |n| n.strip_suffix("Hand").map(|s| format!("{s}Wrist")));
+    let d = load_bvh_str(&b.to_bvh_string(), Path::new("wrists.bvh"), &LoadOptions::default()).unwrap();
+    assert_eq!(d.info.family.as_deref(), Some("generic"));
+    assert_eq!(d.info.family_fallback_from.as_deref(), Some("cmu_motionbuilder"));
+    assert!(d.info.mapped_by.iter().all(|(_, by)| *by == MappedBy::Alias), "{:?}", d.info.mapped_by);
+    let src = |j: &str| d.info.joint_sources.iter().find(|(n, _)| n == j).unwrap().1.clone();
+    assert_eq!(src("l_wrist").as_deref(), Some("LeftWrist"));
+    assert_eq!(src("l_shoulder").as_deref(), Some("LeftArm"));
+    assert!(d.info.warnings.iter().any(|w| w.contains("cmu_motionbuilder")), "{:?}", d.info.warnings);
+}
+
+#[test]
+fn a_skeleton_without_arms_is_an_error_naming_what_neither_names_nor_shape_found() {
+    let text = "HIERARCHY\nROOT a\n{\n OFFSET 0 0 0\n CHANNELS 6 Xposition Yposition Zposition Zrotation Yrotation Xrotation\n\
+        JOINT b\n {\n OFFSET 10 -5 0\n CHANNELS 3 Zrotation Yrotation Xrotation\n JOINT c\n {\n OFFSET 0 -40 0\n CHANNELS 3 Zrotation Yrotation Xrotation\n\
+        JOINT d\n {\n OFFSET 0 -40 0\n CHANNELS 3 Zrotation Yrotation Xrotation\n End Site\n {\n OFFSET 0 -5 10\n }\n }\n }\n }\n\
+        JOINT e\n {\n OFFSET -10 -5 0\n CHANNELS 3 Zrotation Yrotation Xrotation\n JOINT f\n {\n OFFSET 0 -40 0\n CHANNELS 3 Zrotation Yrotation Xrotation\n\
+        JOINT g\n {\n OFFSET 0 -40 0\n CHANNELS 3 Zrotation Yrotation Xrotation\n End Site\n {\n OFFSET 0 -5 10\n }\n }\n }\n }\n\
+        JOINT h\n {\n OFFSET 0 20 0\n CHANNELS 3 Zrotation Yrotation Xrotation\n JOINT i\n {\n OFFSET 0 40 0\n CHANNELS 3 Zrotation Yrotation Xrotation\n\
+        End Site\n {\n OFFSET 0 20 0\n }\n }\n }\n}\nMOTION\nFrames: 2\nFrame Time: 0.01\n";
+    let zeros = vec!["0"; 6 + 8 * 3].join(" ");
+    let text = format!("{text}{zeros}\n{zeros}\n");
+    let e = load_bvh_str(&text, Path::new("armless.bvh"), &LoadOptions::default()).unwrap_err().to_string();
+    assert!(e.contains("armless.bvh") && e.contains("l_shoulder") && e.contains("r_wrist"), "{e}");
+    assert!(!e.contains("l_knee"), "the legs are found by their shape: {e}");
+    assert!(e.contains("the skeleton's shape"), "{e}");
 }

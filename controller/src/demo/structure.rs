@@ -165,7 +165,7 @@ pub fn guess(bvh: &Bvh, up: &Vector3<f64>) -> BTreeMap<&'static str, usize> {
     }
     let left = up.cross(&fwd.normalize());
     let lateral = |j: usize| (t.pos[j] - t.pos[pelvis]).dot(&left);
-    let leg_side = |leg: &(usize, usize, usize)| lateral(leg.0) + lateral(leg.1) + lateral(leg.2);
+    let leg_side = |leg: &(usize, usize, usize)| 2.0 * lateral(leg.0) + lateral(leg.1);
     if let (Some(a), Some(b)) = (legs[0], legs[1]) {
         let (l, r) = if leg_side(&a) >= leg_side(&b) { (a, b) } else { (b, a) };
         for (names, (hip, knee, ankle)) in [(["l_hip", "l_knee", "l_ankle"], l), (["r_hip", "r_knee", "r_ankle"], r)] {
@@ -174,31 +174,44 @@ pub fn guess(bvh: &Bvh, up: &Vector3<f64>) -> BTreeMap<&'static str, usize> {
             out.insert(names[2], ankle);
         }
     }
-    // Spine: pelvis → head; arms: the end joints farthest to each side, outside the legs.
+    // Spine: pelvis → head. Arms: the two side branches of the spine that reach farthest (to
+    // their deepest end joint), left and right by where their shoulders sit.
     let Some(spine_path) = t.path_from(pelvis, head) else { return out };
-    let in_leg = |j: usize| {
-        [foot1, foot2].iter().any(|&f| {
-            let c = t.lca(j, f);
-            c != pelvis && bvh.is_ancestor(pelvis, c)
-        })
-    };
-    let arms: Vec<usize> = leaves.iter().copied().filter(|&l| l != head && !in_leg(l)).collect();
-    let hand_l = arms.iter().copied().filter(|&a| lateral(a) > 0.0).max_by(|&a, &b| lateral(a).total_cmp(&lateral(b)));
-    let hand_r = arms.iter().copied().filter(|&a| lateral(a) < 0.0).min_by(|&a, &b| lateral(a).total_cmp(&lateral(b)));
+    let mut branches: Vec<(usize, usize, f64)> = Vec::new(); // (spine index, hand, reach)
+    for k in 1..spine_path.len() {
+        for &c in &t.children[spine_path[k]] {
+            if spine_path.get(k + 1) == Some(&c) {
+                continue;
+            }
+            let hand = leaves
+                .iter()
+                .copied()
+                .filter(|&l| bvh.is_ancestor(c, l))
+                .filter_map(|l| bvh.chain_length(spine_path[k], l).map(|r| (l, r)))
+                .max_by(|a, b| a.1.total_cmp(&b.1));
+            if let Some((l, r)) = hand {
+                branches.push((k, l, r));
+            }
+        }
+    }
+    branches.sort_by(|a, b| b.2.total_cmp(&a.2));
+    let arms: Vec<(usize, (usize, usize, usize))> = branches
+        .iter()
+        .take(2)
+        .filter_map(|&(k, hand, _)| t.path_from(spine_path[k], hand).and_then(|c| t.arm(&c)).map(|a| (k, a)))
+        .collect();
     let mut branch_depth = None::<usize>;
-    for (hand, names) in [(hand_l, ["l_shoulder", "l_elbow", "l_wrist"]), (hand_r, ["r_shoulder", "r_elbow", "r_wrist"])] {
-        let Some(hand) = hand else { continue };
-        let b = t.lca(hand, head);
-        let Some(k) = spine_path.iter().position(|&s| s == b) else { continue };
-        if k == 0 {
-            continue;
+    if let [(ka, a), (kb, b)] = arms.as_slice() {
+        let side = |arm: &(usize, usize, usize)| lateral(arm.0) + lateral(arm.1);
+        let (l, r) = if side(a) >= side(b) { (a, b) } else { (b, a) };
+        for (names, (sh, el, wr)) in
+            [(["l_shoulder", "l_elbow", "l_wrist"], l), (["r_shoulder", "r_elbow", "r_wrist"], r)]
+        {
+            out.insert(names[0], *sh);
+            out.insert(names[1], *el);
+            out.insert(names[2], *wr);
         }
-        branch_depth = Some(branch_depth.map_or(k, |d: usize| d.max(k)));
-        if let Some((sh, el, wr)) = t.path_from(b, hand).and_then(|c| t.arm(&c)) {
-            out.insert(names[0], sh);
-            out.insert(names[1], el);
-            out.insert(names[2], wr);
-        }
+        branch_depth = Some(*ka.max(kb));
     }
     let Some(k) = branch_depth else { return out };
     let torso = &spine_path[1..=k];
