@@ -7,10 +7,18 @@
 //!   touch-down phase. Afterwards every touch-down pulls the phase towards it by `gain` × the
 //!   phase error (a delayed touch-down after a push slows the cycle down, an early one speeds
 //!   it up), so the rhythm follows the body instead of running open-loop.
-//! - **Posture** (`[feedback.posture]`): torso pitch and roll from the IMU, relative to a slow
-//!   running mean (time constant `reference_tau_s`, so the gait's own lean is not corrected),
-//!   plus `kd_s` × the gyro rate, onto hip and ankle pitch and roll targets of both legs, in the
-//!   direction that rotates the torso back upright. Correction clamped to `max_rad`.
+//! - **Nominal torso** (`[feedback.nominal]`, [`super::torso`]): the gait's own torso pitch,
+//!   roll and rates, learned per gait phase; the parts below see the error against it, so they
+//!   correct a push and not the gait's sway.
+//! - **Gyro balance** (`[feedback.gyro]`, [`super::balance`]): roll rate → hip and ankle roll,
+//!   pitch rate → knee and ankle pitch, both legs (the OP3 walking module's scheme).
+//! - **Posture** (`[feedback.posture]`): torso pitch and roll error beyond a deadband, plus
+//!   `kd_s` × the rate error, low-passed, onto hip and ankle pitch and roll of the standing
+//!   legs, in the direction that rotates the torso back upright. Correction clamped to `max_rad`.
+//! - **Step adjustment** (`[feedback.step]`, [`super::capture_point`]): the capture point's
+//!   error shifts where the swing foot lands, and may advance the oscillator phase.
+//! - **Stability stop** (`[feedback.stop]`, [`super::stability_stop`]): a tilt or capture-point
+//!   error over its bound pauses the gait (stand), which resumes after a hold.
 //! - **Fall detector** (`[feedback.fall]`): torso tilt over `safety.max_tilt_rad` for
 //!   `safety.fall_ticks` ticks → the safe state (`safety.on_fall`). On by default.
 //!
@@ -22,7 +30,12 @@
 use firmware_bridge::sensors::ImuReading;
 use serde::Deserialize;
 
+use super::balance::GyroBalance;
+use super::capture_point::StepAdjust;
+use super::leg_joints::{add, LegJoints, ANK_PITCH_SIGN, ANK_ROLL_SIGN, HIP_PITCH_SIGN, HIP_ROLL_SIGN};
 use super::sense::Sense;
+use super::stability_stop::{StabilityStop, StopReport};
+use super::torso::{TorsoError, TorsoReference};
 use crate::generator::Generator;
 
 /// `[feedback]`: the switchable feedback parts.
@@ -31,10 +44,18 @@ use crate::generator::Generator;
 pub struct FeedbackConfig {
     /// Phase resetting from foot contacts.
     pub phase_reset: PhaseResetConfig,
-    /// IMU posture feedback onto hips and ankles.
+    /// IMU posture feedback onto the standing legs' hips and ankles.
     pub posture: PostureConfig,
     /// Fall detector → safe state.
     pub fall: FallConfig,
+    /// The gait's nominal torso tilt (what the balance parts correct against).
+    pub nominal: super::torso::NominalConfig,
+    /// Gyro-rate balance.
+    pub gyro: super::balance::GyroConfig,
+    /// Step adjustment from the capture point.
+    pub step: super::capture_point::StepConfig,
+    /// Stability stop.
+    pub stop: super::stability_stop::StopConfig,
 }
 
 /// `[feedback.phase_reset]`.
@@ -57,7 +78,7 @@ impl Default for PhaseResetConfig {
     }
 }
 
-/// `[feedback.posture]`.
+/// `[feedback.posture]`: torso orientation onto the standing legs' hips and ankles.
 #[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct PostureConfig {
@@ -71,13 +92,15 @@ pub struct PostureConfig {
     pub roll_hip: f64,
     /// Ankle roll correction per rad of torso roll error, rad/rad.
     pub roll_ankle: f64,
-    /// Derivative time: error + `kd_s` × angular rate (gyro), s.
+    /// Derivative time: error + `kd_s` × the rate error, s.
     pub kd_s: f64,
-    /// Time constant of the running-mean reference posture, s.
-    pub reference_tau_s: f64,
+    /// Tilt error (beyond the gait's nominal) ignored, rad.
+    pub deadband_rad: f64,
+    /// Low-pass time constant on the error, s (0: none).
+    pub lowpass_s: f64,
     /// Largest correction per joint, rad.
     pub max_rad: f64,
-    /// Correct a leg only while its foot is on the ground (needs foot contacts).
+    /// Correct a leg only while it stands (weighted by 1 − its swing, from the commanded knees).
     pub stance_only: bool,
 }
 
@@ -90,9 +113,10 @@ impl Default for PostureConfig {
             roll_hip: 0.3,
             roll_ankle: 0.3,
             kd_s: 0.05,
-            reference_tau_s: 2.0,
+            deadband_rad: 0.02,
+            lowpass_s: 0.02,
             max_rad: 0.2,
-            stance_only: false,
+            stance_only: true,
         }
     }
 }
@@ -135,9 +159,13 @@ impl FeedbackConfig {
             range(&format!("posture.{k}"), v, -5.0, 5.0)?;
         }
         range("posture.kd_s", q.kd_s, 0.0, 1.0)?;
-        range("posture.reference_tau_s", q.reference_tau_s, 0.05, 100.0)?;
+        range("posture.deadband_rad", q.deadband_rad, 0.0, 0.5)?;
+        range("posture.lowpass_s", q.lowpass_s, 0.0, 1.0)?;
         range("posture.max_rad", q.max_rad, 0.0, 0.5)?;
-        Ok(())
+        self.nominal.validate()?;
+        self.gyro.validate()?;
+        self.step.validate()?;
+        self.stop.validate()
     }
 }
 
@@ -150,83 +178,93 @@ pub fn pitch_roll(q: &[f64; 4]) -> (f64, f64) {
     (pitch, roll)
 }
 
-/// Bus indices of the joints posture feedback drives, with their signs (bus value per unit of
-/// "rotate the torso back").
-#[derive(Debug, Clone, Copy, Default)]
-struct PostureJoints {
-    /// (index, sign) of r/l hip pitch, r/l ankle pitch, r/l hip roll, r/l ankle roll.
-    pitch_hip: [(usize, f64); 2],
-    pitch_ankle: [(usize, f64); 2],
-    roll_hip: [(usize, f64); 2],
-    roll_ankle: [(usize, f64); 2],
+/// `x` with `band` cut out around 0.
+fn dead(x: f64, band: f64) -> f64 {
+    x.signum() * (x.abs() - band).max(0.0)
 }
 
 /// One robot's feedback state (preallocated; updated in place every tick).
 #[derive(Debug, Clone)]
 pub struct Feedback {
     cfg: FeedbackConfig,
-    joints: Option<PostureJoints>,
+    /// The leg joints, when a part that drives them is on.
+    legs: Option<LegJoints>,
     /// Per foot (left, right): in contact last tick, time it left the ground (s).
     was_down: [bool; 2],
     lifted_at: [f64; 2],
     /// Calibration sums (cos, sin, count) per foot, and the calibrated touch-down phases.
     sums: [(f64, f64, u32); 2],
     reference: [Option<f64>; 2],
-    /// Running-mean torso (pitch, roll), rad.
-    posture_ref: Option<(f64, f64)>,
     /// Phase resets applied.
     resets: u64,
+    torso: TorsoReference,
+    gyro: GyroBalance,
+    step: StepAdjust,
+    stop: StabilityStop,
+    /// Posture: the low-passed (pitch, roll) errors, rad.
+    posture_err: [f64; 2],
 }
 
 impl Feedback {
-    /// Feedback for one robot with bus joint `names` (posture needs the OP3 hip/ankle pitch and
-    /// roll joints: an error names the missing ones).
+    /// Feedback for one robot with bus joint `names` (posture, gyro balance and step adjustment
+    /// need the OP3 leg joints: an error names the part and the missing joints).
     pub fn new(cfg: &FeedbackConfig, names: &[String]) -> Result<Feedback, String> {
-        let joints = if cfg.posture.enabled {
-            let find = |n: &str| names.iter().position(|x| x == n);
-            let mut missing = Vec::new();
-            let mut get = |n: &'static str, sign: f64| match find(n) {
-                Some(i) => (i, sign),
-                None => {
-                    missing.push(n);
-                    (0, 0.0)
-                }
-            };
-            // Rotating the torso back from a forward pitch: +p at hips and ankles (rotations
-            // about +Y of the foot relative to the torso); bus signs per side (pattern::ik).
-            let j = PostureJoints {
-                pitch_hip: [get("r_hip_pitch", -1.0), get("l_hip_pitch", 1.0)],
-                pitch_ankle: [get("r_ank_pitch", 1.0), get("l_ank_pitch", -1.0)],
-                // From a roll to the right: +r at hip and ankle (about +X); hip roll bus = −r.
-                roll_hip: [get("r_hip_roll", -1.0), get("l_hip_roll", -1.0)],
-                roll_ankle: [get("r_ank_roll", 1.0), get("l_ank_roll", 1.0)],
-            };
-            if !missing.is_empty() {
-                return Err(format!(
-                    "feedback.posture needs the bus joints {} (the robot has: {})",
-                    missing.join(", "),
-                    names.join(", ")
-                ));
-            }
-            Some(j)
-        } else {
-            None
+        let part = [
+            (cfg.posture.enabled, "feedback.posture"),
+            (cfg.gyro.enabled, "feedback.gyro"),
+            (cfg.step.enabled, "feedback.step"),
+        ]
+        .into_iter()
+        .find(|p| p.0);
+        let legs = match part {
+            Some((_, name)) => Some(LegJoints::resolve(name, names)?),
+            None => None,
         };
         Ok(Feedback {
             cfg: cfg.clone(),
-            joints,
+            legs,
             was_down: [false; 2],
             lifted_at: [0.0; 2],
             sums: [(0.0, 0.0, 0); 2],
             reference: [None; 2],
-            posture_ref: None,
             resets: 0,
+            torso: TorsoReference::new(&cfg.nominal),
+            gyro: GyroBalance::new(&cfg.gyro),
+            step: StepAdjust::new(&cfg.step),
+            stop: StabilityStop::new(&cfg.stop),
+            posture_err: [0.0; 2],
         })
     }
 
     /// Phase resets applied so far.
     pub fn resets(&self) -> u64 {
         self.resets
+    }
+
+    /// What the stability stop did so far.
+    pub fn stops(&self) -> StopReport {
+        self.stop.report()
+    }
+
+    /// The torso against the gait's nominal, at gait `phase` (cycles) from the `imu`, and the
+    /// stability stop at loop time `t` (s; `armed` once the gait runs): returns the gait's
+    /// weight from the stop, 0..1 (1 when it is off). `dt` is the control period, s. Call each
+    /// tick before the targets are commanded.
+    pub fn observe(&mut self, t: f64, dt: f64, phase: f64, imu: Option<&ImuReading>, armed: bool) -> f64 {
+        let Some(e) = self.torso.update(imu, phase, dt, self.stop.active()) else {
+            return self.stop.update(t, dt, 0.0, 0.0, armed);
+        };
+        let cp = self.cfg.step.capture_point(&e);
+        let tilt = e.pitch.abs().max(e.roll.abs());
+        self.stop.update(t, dt, tilt, cp[0].abs().max(cp[1].abs()), armed)
+    }
+
+    /// Step adjustment's phase advance for robot `r` over the control period `dt`, s.
+    pub fn advance_phase(&self, r: usize, dt: f64, generator: &mut Generator) {
+        let d = self.step.phase_advance(dt);
+        if d > 0.0 {
+            generator.set_phase(r, generator.phase(r, 0) + d);
+        }
     }
 
     /// Phase resetting for robot `r` at loop time `t` (s); `gait_from_s` is when the gait has
@@ -269,56 +307,40 @@ impl Feedback {
         }
     }
 
-    /// Posture feedback: add the corrections to `cmds` (bus order, rad), scaled by `gain` (the
-    /// gait's fade-in, 0..1). `dt` is the control period, s.
-    /// With `contacts` (left, right in contact) and `stance_only` set, a leg is corrected only
-    /// while its foot is on the ground.
-    pub fn posture(
-        &mut self,
-        imu: Option<&ImuReading>,
-        contacts: Option<[bool; 2]>,
-        dt: f64,
-        gain: f64,
-        cmds: &mut [f64],
-    ) {
-        let (Some(j), Some(imu)) = (self.joints, imu) else {
+    /// The joint corrections of this tick onto the commanded pose `cmds` (bus order, rad), after
+    /// [`Feedback::observe`]: gyro balance, posture, step adjustment, each scaled by `gain`
+    /// (the gait's weight, 0..1). `dt` is the control period, s. Nothing without an IMU.
+    pub fn correct(&mut self, dt: f64, gain: f64, cmds: &mut [f64]) {
+        let (Some(legs), Some(e)) = (self.legs, self.torso.error()) else {
             return;
         };
+        let swing = legs.swing(cmds, self.cfg.step.swing_knee_rad);
+        self.gyro.apply(&legs, &e, dt, gain, cmds);
+        self.posture(&legs, &e, swing, dt, gain, cmds);
+        self.step.apply(&legs, &e, swing, dt, gain, cmds);
+    }
+
+    /// Posture feedback (see the module docs) with the legs' swing weights `swing`.
+    fn posture(&mut self, legs: &LegJoints, e: &TorsoError, swing: [f64; 2], dt: f64, gain: f64, cmds: &mut [f64]) {
         let q = self.cfg.posture;
-        let (pitch, roll) = pitch_roll(&imu.quat);
-        let (rp, rr) = match self.posture_ref.as_mut() {
-            Some(r) => {
-                let a = (dt / q.reference_tau_s).min(1.0);
-                r.0 += a * (pitch - r.0);
-                r.1 += a * (roll - r.1);
-                *r
-            }
-            None => {
-                self.posture_ref = Some((pitch, roll));
-                (pitch, roll)
-            }
-        };
-        // Gyro is in the torso frame: x = roll rate, y = pitch rate.
-        let ep = (pitch - rp) + q.kd_s * imu.gyro[1];
-        let er = (roll - rr) + q.kd_s * imu.gyro[0];
+        if !q.enabled {
+            return;
+        }
+        let ep = dead(e.pitch, q.deadband_rad) + q.kd_s * e.pitch_rate;
+        let er = dead(e.roll, q.deadband_rad) + q.kd_s * e.roll_rate;
+        let a = if q.lowpass_s > 0.0 { (dt / q.lowpass_s).min(1.0) } else { 1.0 };
+        self.posture_err[0] += a * (ep - self.posture_err[0]);
+        self.posture_err[1] += a * (er - self.posture_err[1]);
+        let [ep, er] = self.posture_err;
         let lim = q.max_rad;
-        // Index 0 of each pair is the right leg, 1 the left.
-        let on = match (q.stance_only, contacts) {
-            (true, Some([l, r])) => [r, l],
-            _ => [true, true],
-        };
-        let mut add = |set: &[(usize, f64); 2], k: f64, e: f64| {
-            let d = (k * e).clamp(-lim, lim) * gain;
-            for (leg, &(i, s)) in set.iter().enumerate() {
-                if let (true, Some(c)) = (on[leg], cmds.get_mut(i)) {
-                    *c += s * d;
-                }
-            }
-        };
-        add(&j.pitch_hip, q.pitch_hip, ep);
-        add(&j.pitch_ankle, q.pitch_ankle, ep);
-        add(&j.roll_hip, q.roll_hip, er);
-        add(&j.roll_ankle, q.roll_ankle, er);
+        for (leg, w) in swing.into_iter().enumerate() {
+            let on = if q.stance_only { 1.0 - w } else { 1.0 } * gain;
+            let d = |k: f64, x: f64| (k * x).clamp(-lim, lim) * on;
+            add(cmds, legs.hip_pitch[leg], HIP_PITCH_SIGN[leg] * d(q.pitch_hip, ep));
+            add(cmds, legs.ank_pitch[leg], ANK_PITCH_SIGN[leg] * d(q.pitch_ankle, ep));
+            add(cmds, legs.hip_roll[leg], HIP_ROLL_SIGN[leg] * d(q.roll_hip, er));
+            add(cmds, legs.ank_roll[leg], ANK_ROLL_SIGN[leg] * d(q.roll_ankle, er));
+        }
     }
 }
 
@@ -336,14 +358,17 @@ mod tests {
         assert!(p.abs() < 1e-12 && (r - 0.1).abs() < 1e-12);
     }
 
+    /// Bus order of these tests: r/l hip roll, r/l hip pitch, r/l knee, r/l ankle pitch, r/l ankle roll.
     fn names() -> Vec<String> {
         [
-            "r_hip_pitch",
-            "l_hip_pitch",
-            "r_ank_pitch",
-            "l_ank_pitch",
             "r_hip_roll",
             "l_hip_roll",
+            "r_hip_pitch",
+            "l_hip_pitch",
+            "r_knee",
+            "l_knee",
+            "r_ank_pitch",
+            "l_ank_pitch",
             "r_ank_roll",
             "l_ank_roll",
         ]
@@ -352,55 +377,105 @@ mod tests {
         .collect()
     }
 
-    #[test]
-    fn forward_lean_extends_the_hips_and_presses_the_toes() {
+    fn upright() -> ImuReading {
+        ImuReading { quat: [1.0, 0.0, 0.0, 0.0], gyro: [0.0; 3], accel: [0.0, 0.0, 9.81] }
+    }
+
+    fn lean(pitch: f64) -> ImuReading {
+        let h = pitch / 2.0;
+        ImuReading { quat: [h.cos(), 0.0, h.sin(), 0.0], ..upright() }
+    }
+
+    fn posture_only(p: PostureConfig) -> Feedback {
         let cfg = FeedbackConfig {
-            posture: PostureConfig { enabled: true, kd_s: 0.0, ..Default::default() },
+            posture: PostureConfig { enabled: true, lowpass_s: 0.0, deadband_rad: 0.0, kd_s: 0.0, ..p },
+            nominal: super::super::torso::NominalConfig { phase_bins: 1, reference_tau_s: 100.0 },
             ..Default::default()
         };
-        let mut fb = Feedback::new(&cfg, &names()).unwrap();
-        let upright = ImuReading { quat: [1.0, 0.0, 0.0, 0.0], gyro: [0.0; 3], accel: [0.0, 0.0, 9.81] };
-        let mut cmds = vec![0.0; 8];
-        fb.posture(Some(&upright), None, 0.008, 1.0, &mut cmds);
+        Feedback::new(&cfg, &names()).unwrap()
+    }
+
+    #[test]
+    fn forward_lean_extends_the_standing_hips_and_presses_the_toes() {
+        let mut fb = posture_only(PostureConfig { stance_only: false, ..Default::default() });
+        let mut cmds = vec![0.0; 10];
+        fb.observe(0.0, 0.008, 0.0, Some(&upright()), true);
+        fb.correct(0.008, 1.0, &mut cmds);
         assert!(cmds.iter().all(|c| *c == 0.0), "no error, no correction");
-        let h = 0.05f64;
-        let lean = ImuReading { quat: [h.cos(), 0.0, h.sin(), 0.0], ..upright };
-        fb.posture(Some(&lean), None, 0.008, 1.0, &mut cmds);
+        fb.observe(0.008, 0.008, 0.0, Some(&lean(0.05)), true);
+        fb.correct(0.008, 1.0, &mut cmds);
         // Right hip pitch (bus = −p) decreases: less hip flexion; left increases (mirrored).
-        assert!(cmds[0] < 0.0 && cmds[1] > 0.0, "{cmds:?}");
-        assert!((cmds[0] + cmds[1]).abs() < 1e-12 && (cmds[2] + cmds[3]).abs() < 1e-12);
+        assert!(cmds[2] < 0.0 && cmds[3] > 0.0, "{cmds:?}");
+        assert!((cmds[2] + cmds[3]).abs() < 1e-12 && (cmds[6] + cmds[7]).abs() < 1e-12);
         // Rolls untouched by a pure pitch.
-        assert!(cmds[4..].iter().all(|c| c.abs() < 1e-12), "{cmds:?}");
+        assert!(cmds[..2].iter().chain(&cmds[8..]).all(|c| c.abs() < 1e-12), "{cmds:?}");
     }
 
     #[test]
-    fn corrections_are_clamped_and_faded() {
+    fn corrections_have_a_deadband_are_clamped_and_faded() {
+        let mut fb =
+            posture_only(PostureConfig { pitch_hip: 5.0, max_rad: 0.05, stance_only: false, ..Default::default() });
+        fb.cfg.posture.deadband_rad = 0.03;
+        let mut cmds = vec![0.0; 10];
+        fb.observe(0.0, 0.008, 0.0, Some(&upright()), true);
+        fb.observe(0.008, 0.008, 0.0, Some(&lean(0.02)), true);
+        fb.correct(0.008, 1.0, &mut cmds);
+        assert!(cmds.iter().all(|c| *c == 0.0), "inside the deadband: {cmds:?}");
+        fb.observe(0.016, 0.008, 0.0, Some(&lean(0.2)), true);
+        fb.correct(0.008, 0.5, &mut cmds);
+        assert!((cmds[2].abs() - 0.025).abs() < 1e-12, "clamped to 0.05 then × 0.5: {cmds:?}");
+    }
+
+    #[test]
+    fn stance_only_corrects_the_standing_leg() {
+        let mut fb = posture_only(PostureConfig::default());
+        let mut cmds = vec![0.0; 10];
+        // The right knee flexed 0.4 rad more than the left: the right leg swings.
+        cmds[4] = -1.0;
+        cmds[5] = 0.6;
+        fb.observe(0.0, 0.008, 0.0, Some(&upright()), true);
+        fb.observe(0.008, 0.008, 0.0, Some(&lean(0.05)), true);
+        fb.correct(0.008, 1.0, &mut cmds);
+        assert!(cmds[2] == 0.0 && cmds[6] == 0.0, "the swinging right leg untouched: {cmds:?}");
+        assert!(cmds[3] != 0.0 && cmds[7] != 0.0, "the standing left leg corrected: {cmds:?}");
+    }
+
+    #[test]
+    fn the_leg_parts_need_the_leg_joints() {
+        for (cfg, part) in [
+            (
+                FeedbackConfig { posture: PostureConfig { enabled: true, ..Default::default() }, ..Default::default() },
+                "feedback.posture",
+            ),
+            (
+                FeedbackConfig {
+                    step: super::super::capture_point::StepConfig { enabled: true, ..Default::default() },
+                    ..Default::default()
+                },
+                "feedback.step",
+            ),
+        ] {
+            let e = Feedback::new(&cfg, &["r_knee".to_string()]).unwrap_err();
+            assert!(e.starts_with(part) && e.contains("r_hip_pitch") && e.contains("r_knee"), "{e}");
+        }
+        assert!(Feedback::new(&FeedbackConfig::default(), &["r_knee".to_string()]).is_ok());
+    }
+
+    #[test]
+    fn a_push_stops_the_gait_when_the_stop_is_on() {
         let cfg = FeedbackConfig {
-            posture: PostureConfig {
-                enabled: true,
-                pitch_hip: 5.0,
-                max_rad: 0.05,
-                reference_tau_s: 100.0,
-                ..Default::default()
-            },
+            stop: super::super::stability_stop::StopConfig { enabled: true, tilt_rad: 0.2, ..Default::default() },
+            nominal: super::super::torso::NominalConfig { phase_bins: 1, reference_tau_s: 100.0 },
             ..Default::default()
         };
         let mut fb = Feedback::new(&cfg, &names()).unwrap();
-        let mut cmds = vec![0.0; 8];
-        let up = ImuReading { quat: [1.0, 0.0, 0.0, 0.0], gyro: [0.0; 3], accel: [0.0; 3] };
-        fb.posture(Some(&up), None, 0.008, 1.0, &mut cmds);
-        let h = 0.2f64;
-        fb.posture(Some(&ImuReading { quat: [h.cos(), 0.0, h.sin(), 0.0], ..up }), None, 0.008, 0.5, &mut cmds);
-        assert!((cmds[0].abs() - 0.025).abs() < 1e-12, "clamped to 0.05 then × 0.5: {cmds:?}");
-    }
-
-    #[test]
-    fn posture_needs_the_leg_joints() {
-        let cfg =
-            FeedbackConfig { posture: PostureConfig { enabled: true, ..Default::default() }, ..Default::default() };
-        let e = Feedback::new(&cfg, &["r_knee".to_string()]).unwrap_err();
-        assert!(e.contains("r_hip_pitch") && e.contains("r_knee"), "{e}");
-        assert!(Feedback::new(&FeedbackConfig::default(), &["r_knee".to_string()]).is_ok());
+        assert_eq!(fb.observe(0.0, 0.008, 0.0, Some(&upright()), true), 1.0);
+        let mut w = 1.0;
+        for k in 1..40 {
+            w = fb.observe(k as f64 * 0.008, 0.008, 0.0, Some(&lean(0.3)), true);
+        }
+        assert_eq!(w, 0.0, "tilted 0.3 rad beyond the nominal: standing");
+        assert_eq!(fb.stops().count, 1);
     }
 
     #[test]
@@ -410,46 +485,8 @@ mod tests {
         let (k, r) = c.validate().unwrap_err();
         assert_eq!(k, "feedback.phase_reset.gain");
         assert!(r.contains("1.5"));
-    }
-}
-
-#[cfg(test)]
-mod stance_tests {
-    use super::*;
-
-    #[test]
-    fn stance_only_corrects_the_legs_on_the_ground() {
-        let names: Vec<String> = [
-            "r_hip_pitch",
-            "l_hip_pitch",
-            "r_ank_pitch",
-            "l_ank_pitch",
-            "r_hip_roll",
-            "l_hip_roll",
-            "r_ank_roll",
-            "l_ank_roll",
-        ]
-        .iter()
-        .map(|s| s.to_string())
-        .collect();
-        let cfg = FeedbackConfig {
-            posture: PostureConfig { enabled: true, kd_s: 0.0, stance_only: true, ..Default::default() },
-            ..Default::default()
-        };
-        let mut fb = Feedback::new(&cfg, &names).unwrap();
-        let up = ImuReading { quat: [1.0, 0.0, 0.0, 0.0], gyro: [0.0; 3], accel: [0.0; 3] };
-        let mut cmds = vec![0.0; 8];
-        fb.posture(Some(&up), Some([true, true]), 0.008, 1.0, &mut cmds);
-        let h = 0.05f64;
-        // Left foot down, right foot in the air: only the left leg's joints move.
-        fb.posture(
-            Some(&ImuReading { quat: [h.cos(), 0.0, h.sin(), 0.0], ..up }),
-            Some([true, false]),
-            0.008,
-            1.0,
-            &mut cmds,
-        );
-        assert!(cmds[0] == 0.0 && cmds[2] == 0.0, "right leg untouched: {cmds:?}");
-        assert!(cmds[1] != 0.0 && cmds[3] != 0.0, "left leg corrected: {cmds:?}");
+        let mut c = FeedbackConfig::default();
+        c.step.max_m = 1.0;
+        assert_eq!(c.validate().unwrap_err().0, "feedback.step.max_m");
     }
 }

@@ -10,8 +10,10 @@
 //!    heading change, turning radius from the base pose, and the estimate's error.
 //! 4. [`behaviour`]: timed style changes and what steers by morphing: heading hold, goals with
 //!    avoidance ([`navigation`], eq. 13–16) and velocity commands ([`command`]).
-//! 5. [`feedback`]: sensory feedback on the gait (phase resetting from foot contacts, IMU posture
-//!    feedback onto hips and ankles, the fall detector switch).
+//! 5. [`feedback`]: sensory feedback on the gait (phase resetting from foot contacts; [`torso`]:
+//!    the torso against the gait's nominal; [`stability_stop`]: pause and stand on a large error;
+//!    [`balance`]: gyro-rate balance; posture feedback onto the standing legs; [`capture_point`]:
+//!    step adjustment; [`leg_joints`]: the leg joints they drive; the fall detector switch).
 //! 6. [`joint_plan`]: generator channels → bus joints around the standing pose.
 //! 7. [`safety`]: the per-robot safety filter (ramp, limits, velocity limit, fall check).
 //! 8. [`telemetry`]: per-tick CSV through a buffered writer.
@@ -30,7 +32,9 @@
 //! Units: radians, seconds, Hz.
 
 pub mod attitude;
+pub mod balance;
 pub mod behaviour;
+pub mod capture_point;
 pub mod clock;
 pub mod command;
 pub mod config;
@@ -38,6 +42,7 @@ pub mod control_loop;
 pub mod dead_reckoning;
 pub mod feedback;
 pub mod joint_plan;
+pub mod leg_joints;
 pub mod motion;
 pub mod navigation;
 pub mod odometry;
@@ -51,6 +56,7 @@ pub mod sense;
 pub mod sequence;
 #[cfg(feature = "sim")]
 pub mod sim_plant;
+pub mod stability_stop;
 pub mod stall_watch;
 pub mod status;
 pub mod summary;
@@ -58,6 +64,7 @@ pub mod task;
 pub mod telemetry;
 #[cfg(test)]
 pub(crate) mod test_bus;
+pub mod torso;
 pub mod watch;
 
 pub use config::{ControlConfig, ControlConfigError, FinalState, SafePolicy};

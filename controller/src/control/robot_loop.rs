@@ -1,8 +1,11 @@
 //! One robot's part of a control tick, in the order it runs:
 //! [`super::sense`] (read the bus) → [`super::odometry`] → fall check ([`super::safety`]) →
-//! [`super::behaviour`] (schedule, heading) → [`super::feedback`] (phase reset) → the generator's
-//! targets through the [`super::joint_plan`] → posture feedback → the safety filter → write the
-//! targets → a [`super::telemetry`] row. Buffers are sized at set-up; the tick allocates nothing.
+//! [`super::behaviour`] (schedule, heading) → [`super::feedback`] (phase reset; the torso against
+//! the gait's nominal, [`super::torso`]; the stability stop, [`super::stability_stop`]) → the
+//! generator's targets through the [`super::joint_plan`] → the balance corrections (gyro
+//! [`super::balance`], posture, step adjustment [`super::capture_point`]) → the safety filter →
+//! write the targets → a [`super::telemetry`] row. Buffers are sized at set-up; the tick
+//! allocates nothing.
 
 use firmware_bridge::sensors::BoardReading;
 use firmware_bridge::{BusError, JointCommand};
@@ -78,7 +81,10 @@ impl RobotLoop {
         let setup = |(k, why): (String, String)| {
             ControlError::Config(ControlConfigError::Key { path: cfg.path.clone(), key: k, reason: why })
         };
-        let feedback = Feedback::new(&cfg.feedback, names).map_err(|why| setup(("feedback.posture".into(), why)))?;
+        let feedback = Feedback::new(&cfg.feedback, names).map_err(|why| {
+            let key = why.split_whitespace().next().unwrap_or("feedback").to_string();
+            setup((key, why))
+        })?;
         let start = generator
             .morph(r)
             .weights()
@@ -187,15 +193,27 @@ impl RobotLoop {
             self.behaviour.step(r, c.t, c.dt, c.gait_on, &self.sense, generator);
             self.feedback.phase_reset(r, c.t, c.gait_from_s, &self.sense, generator);
         }
-        // The behaviour's own stop (a goal reached, a zero command) fades the gait out.
-        let gain = c.gain * self.behaviour.gait_weight();
+        // The behaviour's own stop (a goal reached, a zero command) and the stability stop fade
+        // the gait out.
+        let stop = self.observe_balance(r, c, generator);
+        let gain = c.gain * self.behaviour.gait_weight() * stop;
         self.plan.command(gain, generator.targets(r), &mut self.cmd);
         self.apply_pose(c);
-        let feet = self.sense.contacts.map(|f| [f.left.in_contact, f.right.in_contact]);
-        self.feedback.posture(self.sense.imu.as_ref(), feet, c.dt, gain, &mut self.cmd);
+        self.feedback.correct(c.dt, gain, &mut self.cmd);
         self.filter.filter(c.t, c.dt, &self.cmd, &mut self.out);
         self.record_first_step();
         plant.actuate(r, &self.out)
+    }
+
+    /// The torso against the gait's nominal and the stability stop (armed once the gait has
+    /// faded in); the step adjustment's phase advance. Returns the stop's gait weight, 0..1.
+    fn observe_balance(&mut self, r: usize, c: &TickContext, generator: &mut Generator) -> f64 {
+        let armed = c.gait_on && !c.stand_only && c.t >= c.gait_from_s;
+        let w = self.feedback.observe(c.t, c.dt, generator.phase(r, 0), self.sense.imu.as_ref(), armed);
+        if armed {
+            self.feedback.advance_phase(r, c.dt, generator);
+        }
+        w
     }
 
     /// A whole-pose move (hardware) replaces the commanded pose: started from the last
@@ -316,6 +334,7 @@ impl RobotLoop {
         s.odometry = self.odometry.summary();
         s.estimate = self.pose.summary(&s.odometry);
         s.phase_resets = self.feedback.resets();
+        s.stability_stops = self.feedback.stops();
         s.behaviour = self.behaviour.report();
         (s, self.failure.clone())
     }

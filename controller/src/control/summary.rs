@@ -113,6 +113,8 @@ pub struct RobotSummary {
     pub rate_limited: u64,
     /// Oscillator phase resets by foot contact (`feedback.phase_reset`).
     pub phase_resets: u64,
+    /// The stability stop's pauses (`feedback.stop`).
+    pub stability_stops: super::stability_stop::StopReport,
     /// Ground-truth odometry up to the end or the fall (see [`super::odometry`]; all NaN
     /// without ground truth, e.g. on hardware).
     pub odometry: OdometrySummary,

@@ -49,6 +49,7 @@ impl Report {
             m.insert("clamped".into(), r.clamped.into());
             m.insert("rate_limited".into(), r.rate_limited.into());
             m.insert("phase_resets".into(), r.phase_resets.into());
+            m.insert("stability_stops".into(), serde_json::to_value(r.stability_stops).unwrap_or_default());
             m.insert("goals_reached".into(), r.behaviour.goals_reached.into());
             m.insert("arrived_s".into(), r.behaviour.arrived_s.into());
             m.insert("commands_clamped".into(), r.behaviour.commands_clamped.into());
