@@ -624,7 +624,7 @@ pub fn watchdog_problem(period_s: f64, watchdog_s: f64) -> Option<String> {
         return None;
     }
     Some(format!(
-        "a control period of {period_s} s ({:.2} Hz) is too slow for the servos' Bus Watchdog of {watchdog_s} s \
+        "a control period of {period_s:.4} s ({:.2} Hz) is too slow for the servos' Bus Watchdog of {watchdog_s} s \
          (bus.bus_watchdog_s): they stop when no instruction arrives in time, so two cycles must fit in it; \
          expected a control rate of at least {:.2} Hz (a period of at most {:.4} s, e.g. --rate or rates.control_hz), \
          or a longer bus.bus_watchdog_s (up to 2.54 s; 0 turns it off)",
@@ -687,7 +687,7 @@ model = "XM430-W350"
     fn a_control_period_the_bus_watchdog_would_trip_on_is_refused_with_both_figures() {
         let slow = MINI.replace("port = \"/dev/null\"", "port = \"/dev/null\"\ncontrol_period_s = 0.06\nbus_watchdog_s = 0.1");
         let e = RobotConfig::parse(&slow, "mini.toml").unwrap_err().to_string();
-        assert!(e.contains("0.06 s") && e.contains("Bus Watchdog of 0.1 s") && e.contains("at least 20.00 Hz"), "{e}");
+        assert!(e.contains("0.0600 s (16.67 Hz)") && e.contains("Bus Watchdog of 0.1 s") && e.contains("at least 20.00 Hz"), "{e}");
         let fits = slow.replace("control_period_s = 0.06", "control_period_s = 0.05");
         let c = RobotConfig::parse(&fits, "mini.toml").unwrap();
         assert!(c.watchdog_problem(0.05).is_none() && c.watchdog_problem(0.051).is_some());

@@ -322,7 +322,7 @@ mod tests {
         assert!(
             e.contains("op3-dynamixel.toml")
                 && e.contains("bus.bus_watchdog_s")
-                && e.contains("0.2 s (5.00 Hz)")
+                && e.contains("0.2000 s (5.00 Hz)")
                 && e.contains("0.1 s")
                 && e.contains("at least 20.00 Hz"),
             "{e}"

@@ -63,6 +63,56 @@ fn missing_port_is_a_clear_error() {
     let (ok, _, err) = bus("/dev/does-not-exist", &["scan"]);
     assert!(!ok);
     assert!(err.contains("/dev/does-not-exist"), "{err}");
+    // The error first, the ports as a hint after it; no port was opened, so no safe state.
+    let line = err.lines().find(|l| l.starts_with("error:")).unwrap_or_else(|| panic!("{err}"));
+    assert!(line.starts_with("error: cannot open /dev/does-not-exist"), "{err}");
+    assert!(!err.contains("safe state"), "{err}");
+    assert!(err.contains("serial ports"), "{err}");
+}
+
+fn robot_file() -> String {
+    common::root().join("config/robots/op3-dynamixel.toml").display().to_string()
+}
+
+#[test]
+fn scan_retries_lost_replies_reports_them_and_fails_when_servos_are_missing() {
+    let emu = emulate(&["--drop", "0.5", "--corrupt", "0.1", "--no-opencr", "--seed", "3"]);
+    let r = robot_file();
+    let (ok, out, err) = bus(&emu.port, &["scan", "--robot", &r]);
+    assert!(ok, "every servo found by the retried pings: {out}\n{err}");
+    let rows = out.lines().filter(|l| l.split_whitespace().nth(1) == Some("1020")).count();
+    assert_eq!(rows, 20, "{out}");
+    let line = out.lines().find(|l| l.starts_with("replies: ")).unwrap_or_else(|| panic!("{out}"));
+    let missed: u32 = line.split_whitespace().nth(1).unwrap().parse().unwrap();
+    assert!(missed > 0 && line.contains("corrupt") && line.contains("found by a retried ping"), "{line}");
+    // One more ID expected than the chain has: listed, then a failure naming it.
+    let (ok, out, err) = bus(&emu.port, &["scan", "--expect", "1-21", "--json"]);
+    assert!(!ok, "{out}");
+    assert_eq!(serde_json::from_str::<serde_json::Value>(out.trim()).unwrap().as_array().unwrap().len(), 20);
+    assert!(err.contains("expected servos 1-21 (--expect), missing 21") && err.contains("replies: "), "{err}");
+    // A servo the robot config does not have is a mismatch too.
+    let (ok, _, err) = bus(&emu.port, &["scan", "--expect", "1-19"]);
+    assert!(!ok && err.contains("unexpected 20"), "{err}");
+    let (ok, out, err) = bus(&emu.port, &["scan", "--expect", "any"]);
+    assert!(ok, "{out}\n{err}");
+    let (ok, _, err) = bus(&emu.port, &["scan", "--expect", "1-x"]);
+    assert!(!ok && err.contains("--expect") && err.contains("1,3,5-7"), "{err}");
+}
+
+#[test]
+fn a_control_rate_the_bus_watchdog_would_trip_on_is_refused_before_the_bus_opens() {
+    let out = Command::new(BIN)
+        .current_dir(common::root())
+        .args(["run", "--port", "/dev/does-not-exist", "--rate", "15", "--yes", "--duration", "1"])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("bus.bus_watchdog_s") && err.contains("15.00 Hz") && err.contains("Bus Watchdog of 0.1 s") && err.contains("at least 20.00 Hz"),
+        "{err}"
+    );
+    assert!(!err.contains("cannot open"), "refused before the port: {err}");
 }
 
 #[test]

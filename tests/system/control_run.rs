@@ -201,6 +201,9 @@ fn bus_lost_mid_run_ends_in_the_failing_cycle() {
     let k: u64 = value(&so, "fault_tick").parse().unwrap();
     assert_eq!(value(&so, "safe_state_tick"), k.to_string());
     assert_eq!(value(&so, "ticks"), (k + 1).to_string());
+    // The message names the port in use, not the robot config's default.
+    let ended = value(&so, "ended_by");
+    assert!(ended.contains(&emu.port) && !ended.contains("/dev/ttyUSB0"), "{ended}");
 }
 
 #[test]

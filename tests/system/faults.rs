@@ -133,3 +133,17 @@ fn mujoco_instability_ends_sim_as_a_fault_with_its_own_exit_status() {
     let ok = Command::new(BIN).args(["sim", "--duration", "0.2", "--json"]).current_dir(root()).output().unwrap();
     assert_eq!(ok.status.code(), Some(0), "{}", String::from_utf8_lossy(&ok.stderr));
 }
+
+#[test]
+fn a_fall_that_leaves_every_robot_safe_names_its_safe_state_tick() {
+    use synergait::scenario::sim::PushSpec;
+    let mut s = synergait_system_tests::scenario(4.0);
+    s.perturbations.push =
+        Some(PushSpec::new(2.5, 12.0, synergait_sim::perturb::PushDirection::Left));
+    let r = synergait_system_tests::simulate(&s).unwrap();
+    let fall = r.robots[0].fall_tick.expect("a 12 N·s push topples the robot");
+    assert_eq!(r.stop, StopReason::AllRobotsSafe);
+    assert_eq!(r.safe_state_tick, Some(fall), "{r}");
+    assert!(r.to_string().contains(&format!("safe_state_tick {fall}")));
+    assert_eq!(r.fault_tick, None);
+}

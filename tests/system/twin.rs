@@ -73,7 +73,7 @@ fn scan_finds_the_twenty_servos_once_the_opencr_powers_them() {
             .map(|d| d["id"].as_u64().unwrap())
             .collect()
     };
-    assert!(scan(&["--no-power-on"]).is_empty(), "unpowered servos answer nothing");
+    assert!(scan(&["--no-power-on", "--expect", "any"]).is_empty(), "unpowered servos answer nothing");
     assert_eq!(read(&port, 200, 0), i64::from(opencr::MODEL_NUMBER), "the OpenCR answers at once");
     assert_eq!(read(&port, 200, opencr::addr::DXL_POWER), 0, "servo power is off at boot");
     // `bus scan` switches servo power on through the OpenCR first (register 24).
