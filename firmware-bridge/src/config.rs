@@ -675,7 +675,10 @@ model = "XM430-W350"
             let e = RobotConfig::parse(&bad, "mini.toml").unwrap_err().to_string();
             let shown = v.parse::<f64>().unwrap().to_string();
             assert!(
-                e.contains("mini.toml") && e.contains("joint[0].direction") && e.contains(&shown) && e.contains("expected 1 or -1"),
+                e.contains("mini.toml")
+                    && e.contains("joint[0].direction")
+                    && e.contains(&shown)
+                    && e.contains("expected 1 or -1"),
                 "{v}: {e}"
             );
         }
@@ -685,9 +688,13 @@ model = "XM430-W350"
 
     #[test]
     fn a_control_period_the_bus_watchdog_would_trip_on_is_refused_with_both_figures() {
-        let slow = MINI.replace("port = \"/dev/null\"", "port = \"/dev/null\"\ncontrol_period_s = 0.06\nbus_watchdog_s = 0.1");
+        let slow =
+            MINI.replace("port = \"/dev/null\"", "port = \"/dev/null\"\ncontrol_period_s = 0.06\nbus_watchdog_s = 0.1");
         let e = RobotConfig::parse(&slow, "mini.toml").unwrap_err().to_string();
-        assert!(e.contains("0.0600 s (16.67 Hz)") && e.contains("Bus Watchdog of 0.1 s") && e.contains("at least 20.00 Hz"), "{e}");
+        assert!(
+            e.contains("0.0600 s (16.67 Hz)") && e.contains("Bus Watchdog of 0.1 s") && e.contains("at least 20.00 Hz"),
+            "{e}"
+        );
         let fits = slow.replace("control_period_s = 0.06", "control_period_s = 0.05");
         let c = RobotConfig::parse(&fits, "mini.toml").unwrap();
         assert!(c.watchdog_problem(0.05).is_none() && c.watchdog_problem(0.051).is_some());

@@ -335,6 +335,9 @@ mod tests {
         let text = std::fs::read_to_string(shipped("mit-can-example.toml")).unwrap();
         let bad = text.replacen("direction = -1", "direction = 0.5", 1);
         let e = RobotBackendConfig::parse(&bad, "can.toml").unwrap_err().to_string();
-        assert!(e.contains("can.toml") && e.contains("].direction") && e.contains("0.5") && e.contains("expected 1 or -1"), "{e}");
+        assert!(
+            e.contains("can.toml") && e.contains("].direction") && e.contains("0.5") && e.contains("expected 1 or -1"),
+            "{e}"
+        );
     }
 }

@@ -35,7 +35,8 @@ fn start_up_pings_find_every_servo_with_half_the_replies_dropped() {
         assert_eq!(found.iter().map(|d| d.id).collect::<Vec<_>>(), (1..=20).collect::<Vec<u8>>());
     }
     // A servo that is not there is still reported, after a bounded number of pings.
-    let emu = Emulator::spawn(ChainOptions { ids: (1..=19).collect(), opencr: false, ..ChainOptions::default() }).unwrap();
+    let emu =
+        Emulator::spawn(ChainOptions { ids: (1..=19).collect(), opencr: false, ..ChainOptions::default() }).unwrap();
     let mut bus = DynamixelBus::open_port(op3_without_board(), emu.path().to_str().unwrap()).unwrap();
     let t0 = std::time::Instant::now();
     let e = bus.check_servos().unwrap_err().to_string();

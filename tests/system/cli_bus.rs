@@ -109,7 +109,10 @@ fn a_control_rate_the_bus_watchdog_would_trip_on_is_refused_before_the_bus_opens
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(1), "{err}");
     assert!(
-        err.contains("bus.bus_watchdog_s") && err.contains("15.00 Hz") && err.contains("Bus Watchdog of 0.1 s") && err.contains("at least 20.00 Hz"),
+        err.contains("bus.bus_watchdog_s")
+            && err.contains("15.00 Hz")
+            && err.contains("Bus Watchdog of 0.1 s")
+            && err.contains("at least 20.00 Hz"),
         "{err}"
     );
     assert!(!err.contains("cannot open"), "refused before the port: {err}");

@@ -50,7 +50,10 @@ fn diverging_oscillators_end_the_run_as_a_fault_with_the_robot_safe() {
     assert!(s.cpg.oscillator_resets >= 1, "{:?}", s.cpg);
     assert_eq!(s.ticks, k + 1);
     let text = s.to_string();
-    assert!(text.contains(&format!("fault_tick {k}")) && text.contains("cpg oscillator_resets 1 output_holds 0"), "{text}");
+    assert!(
+        text.contains(&format!("fault_tick {k}")) && text.contains("cpg oscillator_resets 1 output_holds 0"),
+        "{text}"
+    );
     // The same generator without the input walks: no fault.
     let world = build_world(&cfg, None).unwrap();
     let Built { generator: mut g, .. } = generator(&cfg, None, 1).unwrap();
@@ -75,7 +78,8 @@ fn a_live_alpha_edit_the_step_cannot_follow_is_refused_with_the_build_message() 
     let f = std::fs::File::options().write(true).open(&cpg).unwrap();
     f.set_modified(std::time::SystemTime::now() + std::time::Duration::from_secs(10)).unwrap();
     assert!(poller.poll(31).is_none(), "the edit is refused");
-    let Some(WatchEvent::Rejected { error: WatchError::Oscillator { path, message }, .. }) = poller.events.last() else {
+    let Some(WatchEvent::Rejected { error: WatchError::Oscillator { path, message }, .. }) = poller.events.last()
+    else {
         panic!("{:?}", poller.events)
     };
     assert_eq!(path, &cpg);
@@ -138,8 +142,7 @@ fn mujoco_instability_ends_sim_as_a_fault_with_its_own_exit_status() {
 fn a_fall_that_leaves_every_robot_safe_names_its_safe_state_tick() {
     use synergait::scenario::sim::PushSpec;
     let mut s = synergait_system_tests::scenario(4.0);
-    s.perturbations.push =
-        Some(PushSpec::new(2.5, 12.0, synergait_sim::perturb::PushDirection::Left));
+    s.perturbations.push = Some(PushSpec::new(2.5, 12.0, synergait_sim::perturb::PushDirection::Left));
     let r = synergait_system_tests::simulate(&s).unwrap();
     let fall = r.robots[0].fall_tick.expect("a 12 N·s push topples the robot");
     assert_eq!(r.stop, StopReason::AllRobotsSafe);

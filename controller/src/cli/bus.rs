@@ -183,8 +183,12 @@ fn expected_ids(expect: Option<&str>, robot: Option<&std::path::Path>) -> anyhow
         if e.trim().eq_ignore_ascii_case("any") {
             return Ok(None);
         }
-        let ids = firmware_bridge::emulator::spec::parse_ids(e)
-            .map_err(|x| anyhow::anyhow!("{}; expected IDs such as 1-20 or 1,3,5-7, or any", x.to_string().replace("--ids", "--expect")))?;
+        let ids = firmware_bridge::emulator::spec::parse_ids(e).map_err(|x| {
+            anyhow::anyhow!(
+                "{}; expected IDs such as 1-20 or 1,3,5-7, or any",
+                x.to_string().replace("--ids", "--expect")
+            )
+        })?;
         return Ok(Some((ids, "--expect".into())));
     }
     let path = match robot {
@@ -262,8 +266,11 @@ pub fn run(bus: BusArgs) -> anyhow::Result<()> {
                 .iter()
                 .filter(|d| !(d.id == board && d.model == firmware_bridge::opencr::MODEL_NUMBER))
                 .collect();
-            let recovered: Vec<String> =
-                scan.recovered.iter().map(|(id, n)| format!("{id} after {n} ping{}", if *n == 1 { "" } else { "s" })).collect();
+            let recovered: Vec<String> = scan
+                .recovered
+                .iter()
+                .map(|(id, n)| format!("{id} after {n} ping{}", if *n == 1 { "" } else { "s" }))
+                .collect();
             let replies = format!(
                 "replies: {} missed, {} corrupt{}",
                 scan.missed,
@@ -288,7 +295,11 @@ pub fn run(bus: BusArgs) -> anyhow::Result<()> {
                         ));
                     }
                     if !extra.is_empty() {
-                        m.push_str(&format!("{}unexpected {}", if missing.is_empty() { "" } else { ", " }, id_ranges(&extra)));
+                        m.push_str(&format!(
+                            "{}unexpected {}",
+                            if missing.is_empty() { "" } else { ", " },
+                            id_ranges(&extra)
+                        ));
                     }
                     m.push_str(&format!("; {replies}"));
                     m

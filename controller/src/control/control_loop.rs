@@ -539,7 +539,10 @@ impl<'a> ControlLoop<'a> {
         }
         self.cpg_resets = f.oscillator_resets;
         let what = f.last.map_or_else(|| "an oscillator was reset".to_string(), |x| x.to_string());
-        self.fault_all(k, StopReason::OscillatorsDiverged(format!("{what} (tick {k}); the robots are in their safe state")));
+        self.fault_all(
+            k,
+            StopReason::OscillatorsDiverged(format!("{what} (tick {k}); the robots are in their safe state")),
+        );
         self.k += 1;
         true
     }
