@@ -129,8 +129,8 @@ fn mujoco_instability_ends_sim_as_a_fault_with_its_own_exit_status() {
     let j: serde_json::Value = serde_json::from_str(so.trim()).unwrap_or_else(|e| panic!("{e}: {so}"));
     assert_eq!(j["stop"]["kind"], "simulation_unstable", "{j}");
     assert!(j["ended_by"].as_str().unwrap().contains("QACC") || j["ended_by"].as_str().unwrap().contains("huge value"));
-    let k = j["fault_tick"].as_u64().expect("fault_tick");
-    assert_eq!(j["safe_state_tick"].as_u64(), Some(k));
+    let k = j["loop"]["fault_tick"].as_u64().expect("fault_tick");
+    assert_eq!(j["loop"]["safe_state_tick"].as_u64(), Some(k));
     assert_eq!(j["ticks"].as_u64(), Some(k + 1), "the run ends in the tick of the warning");
     assert!(j["mujoco_warnings"].as_u64().unwrap() >= 1);
     // The shipped scene under the same flags runs to its end.

@@ -4,8 +4,8 @@
 //! `opencr` or `none`); NaN is `null`. A hardware run has `run_time_s` instead of `duration_s`,
 //! no ground-truth keys (odometry, height) and no tilt without an IMU, and adds `sequence`
 //! (the start and stop phases) and `joints` (per-joint limiter counts and first step). Every run
-//! has `fault_tick` and `safe_state_tick` (`null`: none) and `cpg` (the oscillator resets and
-//! held outputs, see [`crate::control::summary::CpgCounters`]).
+//! has `loop.fault_tick` and `loop.safe_state_tick` (`null`: none) and `cpg` (the oscillator
+//! resets and held outputs, see [`crate::control::summary::CpgCounters`]).
 
 use serde::ser::Serialize;
 
@@ -135,8 +135,6 @@ impl Report {
             m.insert("stop".into(), serde_json::to_value(&s.stop).unwrap_or_default());
             m.insert("safe_state_failures".into(), serde_json::to_value(&s.safe_state_failures).unwrap_or_default());
             m.insert("robots_fallen".into(), s.robots.iter().filter(|r| r.fall_tick.is_some()).count().into());
-            m.insert("fault_tick".into(), s.fault_tick.into());
-            m.insert("safe_state_tick".into(), s.safe_state_tick.into());
             m.insert("cpg".into(), serde_json::to_value(s.cpg).unwrap_or_default());
             m.insert("real_time_factor".into(), s.real_time_factor().into());
             if !s.is_hardware() {
@@ -157,6 +155,7 @@ impl Report {
                     "overruns": t.overruns,
                     "skipped": t.skipped,
                     "fault_tick": s.fault_tick,
+                    "safe_state_tick": s.safe_state_tick,
                 }),
             );
             if let Some(h) = &self.bus {
