@@ -322,7 +322,7 @@ mod tests {
         assert!(
             e.contains("op3-dynamixel.toml")
                 && e.contains("bus.bus_watchdog_s")
-                && e.contains("0.2 s (5.00 Hz)")
+                && e.contains("0.2000 s (5.00 Hz)")
                 && e.contains("0.1 s")
                 && e.contains("at least 20.00 Hz"),
             "{e}"
@@ -335,6 +335,9 @@ mod tests {
         let text = std::fs::read_to_string(shipped("mit-can-example.toml")).unwrap();
         let bad = text.replacen("direction = -1", "direction = 0.5", 1);
         let e = RobotBackendConfig::parse(&bad, "can.toml").unwrap_err().to_string();
-        assert!(e.contains("can.toml") && e.contains("].direction") && e.contains("0.5") && e.contains("expected 1 or -1"), "{e}");
+        assert!(
+            e.contains("can.toml") && e.contains("].direction") && e.contains("0.5") && e.contains("expected 1 or -1"),
+            "{e}"
+        );
     }
 }
