@@ -240,7 +240,7 @@ pub fn fast_sync(n: usize) -> Tally {
                         ensure(s.seen && s.error == *e && s.data[..l] == d[..], || format!("servo {id}: wrong slot"))?;
                     }
                     Ok(())
-                } else if (p.len() + 2) % (l + 4) == 0 {
+                } else if (p.len() + 2).is_multiple_of(l + 4) {
                     // Whole blocks again: a well-formed reply of fewer (or more) servos.
                     ensure(sum.answered <= (p.len() + 2) / (l + 4), || {
                         format!("{sum:?} from {} blocks", (p.len() + 2) / (l + 4))

@@ -311,7 +311,7 @@ pub fn fast_sync_read(
 pub fn parse_fast_sync(p: &[u8], len: u16, slots: &mut [ReadSlot]) -> GroupReadSummary {
     let l = usize::from(len).min(MAX_BLOCK);
     let mut summary = GroupReadSummary::default();
-    if (p.len() + 2) % (l + 4) != 0 {
+    if !(p.len() + 2).is_multiple_of(l + 4) {
         summary.corrupt += 1;
     }
     let mut pos = 0usize;
