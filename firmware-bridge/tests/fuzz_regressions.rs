@@ -10,7 +10,10 @@ use firmware_bridge::dynamixel::protocol::{
 use firmware_bridge::emulator::{Chain, ChainOptions};
 use firmware_bridge::robot::RobotBackendConfig;
 
-fn decode(bytes: &[u8]) -> Vec<Result<(u8, u8, Vec<u8>), u8>> {
+/// A decoded frame: `(id, instruction, parameters)`, or the ID of a damaged packet.
+type Decoded = Result<(u8, u8, Vec<u8>), u8>;
+
+fn decode(bytes: &[u8]) -> Vec<Decoded> {
     let mut f = Framer::new(512);
     f.push(bytes);
     let mut out = Vec::new();

@@ -28,7 +28,10 @@ fn payload(max: usize) -> impl Strategy<Value = Vec<u8>> {
 }
 
 /// Every frame the framer finds in `bytes` delivered in the given chunk sizes.
-fn frames(bytes: &[u8], cuts: &[usize]) -> Vec<Result<(u8, u8, Vec<u8>), u8>> {
+/// A decoded frame: `(id, instruction, parameters)`, or the ID of a damaged packet.
+type Decoded = Result<(u8, u8, Vec<u8>), u8>;
+
+fn frames(bytes: &[u8], cuts: &[usize]) -> Vec<Decoded> {
     let mut f = Framer::new(1024);
     let mut out = Vec::new();
     let mut pos = 0;
