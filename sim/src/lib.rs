@@ -4,9 +4,11 @@
 //! - [`scene`]: builds one MJCF scene with a floor and N prefixed robot copies.
 //! - [`contacts`]: robot–robot and robot–obstacle body contacts, counted as collisions.
 //! - [`model`]: resolves a robot's names to MuJoCo indices once.
-//! - [`servo`]: servo model (bus latency, velocity limit, position limits).
+//! - [`servo`]: servo model (bus latency, velocity limit, position limits; the XM430-W350
+//!   model: P loop, PWM saturation, torque–speed curve at the supply voltage).
 //! - [`sensors`]: IMU, foot contacts, ground truth.
-//! - [`perturb`]: pushes on the torso, floor friction, random initial joint offsets.
+//! - [`perturb`]: pushes on the torso, floor friction, random initial joint offsets, and a
+//!   robot's sim-to-real [`perturb::Variation`] (gains, masses, payload, latency, IMU noise).
 //! - [`harness`]: [`World`] (N robots stepped in lock-step by [`World::tick`]) and
 //!   [`RobotBus`], each robot's [`firmware_bridge::ServoBus`] (`world.bus(r)`).
 //! - [`mujoco_log`]: MuJoCo's warnings on stderr with the run's context, counted per world
