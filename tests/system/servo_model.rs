@@ -1,5 +1,5 @@
 //! The realistic servo model (XM430-W350: P loop → PWM → torque–speed curve at the supply
-//! voltage) against the flat one, the sim-to-real variation of a robot, and the servo
+//! voltage, the commented block of the sim robot configs) against the flat one (their default), the sim-to-real variation of a robot, and the servo
 //! saturation share that `synergait sim --json` reports.
 
 use firmware_bridge::{JointCommand, JointState, ServoBus};
@@ -8,8 +8,22 @@ use synergait_sim::servo::{MotorParams, ServoModel};
 use synergait_sim::{RobotConfig, World};
 use synergait_system_tests::{allocations_so_far, root, BIN};
 
+/// The xm430 block commented in `config/robots/op3-sim.toml`, uncommented.
+fn xm430_block() -> String {
+    let text = std::fs::read_to_string(root().join("config/robots/op3-sim.toml")).unwrap();
+    let start = text.find("# [servo]").expect("op3-sim.toml has the commented xm430 block");
+    text[start..]
+        .lines()
+        .take_while(|l| l.starts_with("# "))
+        .map(|l| l.trim_start_matches("# "))
+        .collect::<Vec<_>>()
+        .join("\n")
+}
+
+/// The project OP3 on the xm430 model (the shipped robot config with its xm430 block).
 fn own_op3() -> RobotConfig {
-    RobotConfig::load(root().join("config/robots/op3-sim.toml")).expect("config/robots/op3-sim.toml loads")
+    let (_d, p) = with_servo(&xm430_block());
+    RobotConfig::load(&p).expect("the xm430 variant of op3-sim.toml loads")
 }
 
 /// The shipped robot config with its `[servo]` table replaced by `servo` (written next to the
@@ -49,9 +63,11 @@ fn peak_speed(w: &mut World, name: &str, step: f64) -> f64 {
 }
 
 #[test]
-fn the_shipped_sim_robots_run_the_xm430_model_with_the_gains_from_the_firmware_units() {
+fn the_xm430_block_of_the_sim_robot_config_gives_the_gains_from_the_firmware_units() {
     let cfg = own_op3();
-    let ServoModel::Xm430(m) = cfg.servo.model else { panic!("op3-sim.toml: expected model = \"xm430\"") };
+    let ServoModel::Xm430(m) = cfg.servo.model else {
+        panic!("op3-sim.toml's xm430 block: expected model = \"xm430\"")
+    };
     assert_eq!((m.supply_voltage, m.position_p_gain), (11.1, 800.0));
     let w = World::single(cfg).unwrap();
     let k = joint(&w, "r_knee");
@@ -64,9 +80,8 @@ fn the_shipped_sim_robots_run_the_xm430_model_with_the_gains_from_the_firmware_u
 }
 
 #[test]
-fn the_flat_model_stays_selectable_and_keeps_its_gains() {
-    let (_d, p) = with_servo("[servo]\nmodel = \"flat\"\nkp = 21.1\ntorque_limit = 4.1\nvelocity_limit = 4.8\n");
-    let cfg = RobotConfig::load(&p).unwrap();
+fn the_flat_model_stays_the_default_and_keeps_its_gains() {
+    let cfg = RobotConfig::load(root().join("config/robots/op3-sim.toml")).unwrap();
     assert_eq!(cfg.servo.model, ServoModel::Flat);
     let w = World::single(cfg).unwrap();
     assert_eq!(w.servo_model(0).unwrap(), ServoModel::Flat);
@@ -213,16 +228,17 @@ fn sim_json_reports_the_servo_saturation_per_joint_group() {
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     let s = &v["servo_saturation"];
-    assert_eq!(s["model"], "xm430", "{s}");
+    assert_eq!(s["model"], "flat", "the shipped default: {s}");
     assert_eq!(v["falls"], 0);
     for g in ["knees", "hips", "ankles", "arms", "head"] {
         let x = s[g].as_f64().unwrap_or_else(|| panic!("{g}: {s}"));
         assert!((0.0..=1.0).contains(&x), "{g} {x}");
     }
-    // The knees work hardest: they saturate on some ticks of every step, more than the hips.
+    // The knees work hardest: their setpoints hit the 4.8 rad/s limit in every step, more often
+    // than the hips'.
     let (k, h) = (s["knees"].as_f64().unwrap(), s["hips"].as_f64().unwrap());
     assert!(k > 0.05 && k > h, "knees {k}, hips {h}");
     let text = std::process::Command::new(BIN).args(["sim", "--duration", "2"]).output().unwrap();
     let out = String::from_utf8_lossy(&text.stdout);
-    assert!(out.contains("servo_saturation (xm430, share of ticks) ankles "), "{out}");
+    assert!(out.contains("servo_saturation (flat, share of ticks) ankles "), "{out}");
 }
