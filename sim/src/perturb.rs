@@ -328,9 +328,11 @@ impl ImuNoise {
     pub fn apply(&self, r: ImuReading, tick: u64) -> ImuReading {
         let mut st = self.seed ^ tick.wrapping_mul(0xD1B5_4A32_D192_ED03);
         let mut out = r;
-        for k in 0..3 {
-            out.gyro[k] += self.gyro_bias_rad_s[k] + self.gyro_noise_rad_s * gaussian(&mut st);
-            out.accel[k] += self.accel_bias_m_s2[k] + self.accel_noise_m_s2 * gaussian(&mut st);
+        for ((g, gb), (a, ab)) in
+            out.gyro.iter_mut().zip(&self.gyro_bias_rad_s).zip(out.accel.iter_mut().zip(&self.accel_bias_m_s2))
+        {
+            *g += gb + self.gyro_noise_rad_s * gaussian(&mut st);
+            *a += ab + self.accel_noise_m_s2 * gaussian(&mut st);
         }
         let [bx, by] = self.tilt_bias_rad;
         if bx != 0.0 || by != 0.0 {
