@@ -213,7 +213,7 @@ impl RandomRanges {
 
     /// The variation and floor friction of the trial with `seed` (deterministic).
     pub fn draw(&self, seed: u64) -> (Variation, f64) {
-        let mut st = seed.wrapping_mul(0x2545_F491_4F6C_DD1D) ^ 0x5EED_0F_7121;
+        let mut st = seed.wrapping_mul(0x2545_F491_4F6C_DD1D) ^ 0x005E_ED0F_7121;
         let mut u = |lo: f64, hi: f64| lo + (hi - lo) * next(&mut st);
         let pm = |u: &mut dyn FnMut(f64, f64) -> f64, a: f64| u(-a, a);
         let kp_scale = 1.0 + pm(&mut u, self.kp);
@@ -227,7 +227,7 @@ impl RandomRanges {
         let supply_voltage = u(self.supply_voltage[0], self.supply_voltage[1]);
         let (g, a) = (self.gyro_bias_rad_s, self.accel_bias_m_s2);
         let imu = ImuNoise {
-            seed: seed ^ 0x1A0_5EED,
+            seed: seed ^ 0x01A0_5EED,
             gyro_noise_rad_s: self.gyro_noise_rad_s,
             gyro_bias_rad_s: [pm(&mut u, g), pm(&mut u, g), pm(&mut u, g)],
             accel_noise_m_s2: self.accel_noise_m_s2,
@@ -431,7 +431,7 @@ fn plan(a: &SweepSettings, push_at: f64) -> Vec<(Trial, Scenario)> {
             PushDir::Left => ("left", 90.0),
             PushDir::Forward => ("forward", 0.0),
             PushDir::Backward => ("backward", 180.0),
-            PushDir::Any => ("any", uniform(seed ^ 0xD1_4EC7, -180.0, 180.0)),
+            PushDir::Any => ("any", uniform(seed ^ 0x00D1_4EC7, -180.0, 180.0)),
         };
         let dir = match name {
             "left" => PushDirection::Left,
