@@ -7,7 +7,7 @@
 
 mod demo_support;
 
-use demo_support::{clip, drop_joint, parse, q3_of, rename};
+use demo_support::{clip, cut, drop_joint, hold, parse, q3_of, rename, splice};
 use std::collections::BTreeMap;
 use std::path::Path;
 use synergait::demo::bvh::Bvh;
@@ -482,4 +482,115 @@ fn a_skeleton_without_arms_is_an_error_naming_what_neither_names_nor_shape_found
     assert!(e.contains("armless.bvh") && e.contains("l_shoulder") && e.contains("r_wrist"), "{e}");
     assert!(!e.contains("l_knee"), "the legs are found by their shape: {e}");
     assert!(e.contains("the skeleton's shape"), "{e}");
+}
+
+#[test]
+fn end_sites_with_a_name_or_number_parse_like_plain_ones() {
+    let Some(p) = clip("cmu_02_01.bvh") else { return };
+    let text = std::fs::read_to_string(&p).unwrap();
+    let clean = load(&p, &LoadOptions::default()).unwrap();
+    let mut k = 0;
+    let numbered: String = text
+        .lines()
+        .map(|l| {
+            if l.trim() == "End Site" {
+                k += 1;
+                if k % 2 == 0 {
+                    format!("{} {k}\n", l.trim_end())
+                } else {
+                    format!("{} Site{k}_End\n", l.trim_end())
+                }
+            } else {
+                format!("{l}\n")
+            }
+        })
+        .collect();
+    assert!(k >= 5, "{k} End Sites");
+    let d = load_bvh_str(&numbered, &p, &LoadOptions::default()).unwrap();
+    assert_eq!(d.clip, clean.clip);
+    assert!(Bvh::parse(&numbered, &p).is_ok());
+}
+
+/// `text` with its `Frames:` header set to `n`.
+fn with_frames(text: &str, n: usize) -> String {
+    text.lines()
+        .map(|l| if l.trim_start().starts_with("Frames:") { format!("Frames: {n}\n") } else { format!("{l}\n") })
+        .collect()
+}
+
+#[test]
+fn a_motion_section_one_frame_off_its_header_loads_with_a_warning_that_reaches_the_user() {
+    let Some(p) = clip("bandai_dataset-1_walk_normal_001.bvh") else { return };
+    let text = std::fs::read_to_string(&p).unwrap();
+    let clean = load(&p, &LoadOptions::default()).unwrap();
+    let n = clean.info.source_frames;
+    let dir = tempfile::tempdir().unwrap();
+    for (declared, says) in [(n + 1, format!("has {n}")), (n - 1, "one more".to_string())] {
+        let t = with_frames(&text, declared);
+        assert!(Bvh::parse(&t, &p).is_err(), "the strict parser refuses {declared} for {n}");
+        let d = load_bvh_str(&t, &p, &LoadOptions::default()).unwrap();
+        assert_eq!(d.clip, clean.clip, "every frame line present is used");
+        assert!(d.info.warnings.iter().any(|w| w.contains(&says) && w.contains("Frames:")), "{:?}", d.info.warnings);
+        // On the command line the warning is printed.
+        let f = dir.path().join(format!("off_{declared}.bvh"));
+        std::fs::write(&f, &t).unwrap();
+        let out = std::process::Command::new(env!("CARGO_BIN_EXE_synergait"))
+            .args(["compare", "--json", "--max-sources", "3"])
+            .arg(&f)
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(out.status.success(), "{err}");
+        assert!(err.contains("warning:") && err.contains(&says), "{err}");
+    }
+    // Two frames off is still an error naming the counts.
+    let t = with_frames(&text, n + 2);
+    let e = load_bvh_str(&t, &p, &LoadOptions::default()).unwrap_err().to_string();
+    assert!(e.contains(&format!("expected {} frames", n + 2)), "{e}");
+}
+
+#[test]
+fn a_walk_with_a_stop_keeps_its_consistent_cycles_and_says_how_many_it_dropped() {
+    let Some(p) = clip("bandai_dataset-2_walk_normal_001.bvh") else { return };
+    let b = parse(&p);
+    let clean = load(&p, &LoadOptions::default()).unwrap();
+    let half = b.frames() / 2;
+    let stopped = splice(&splice(&cut(&b, 0, half), &hold(&b, half, 60)), &cut(&b, half, b.frames()));
+    let d = load_bvh_str(&stopped.to_bvh_string(), Path::new("stop.bvh"), &LoadOptions::default()).unwrap();
+    eprintln!(
+        "clean: {} cycles of {:?} s; with a stop: {} of {} intervals, period {:?}, dropped {:?}",
+        clean.cycles.count(),
+        clean.cycles.period_s,
+        d.cycles.count(),
+        d.cycles.whole.len(),
+        d.cycles.period_s,
+        d.cycles.rejected
+    );
+    assert!(d.cycles.count() + 1 >= clean.cycles.count(), "{} vs clean {}", d.cycles.count(), clean.cycles.count());
+    assert!(!d.cycles.rejected.is_empty());
+    assert!(d.info.warnings.iter().any(|w| w.contains("dropped")), "{:?}", d.info.warnings);
+    let (q_clean, q) = (q3_of(clean.average_cycle(100).unwrap()), q3_of(d.average_cycle(100).unwrap()));
+    eprintln!("q@3 clean {q_clean:.4}, with a stop {q:.4}");
+    assert!((q - q_clean).abs() <= 0.01, "clean {q_clean:.4}, with a stop {q:.4}");
+}
+
+#[test]
+fn a_gait_period_outside_walking_says_the_frame_time_may_be_wrong() {
+    let Some(p) = clip("bandai_dataset-1_walk_normal_001.bvh") else { return };
+    let text = std::fs::read_to_string(&p).unwrap();
+    // 30 frames per second written as 10: every stride seems three times as long.
+    let slow = text.replace("Frame Time:\t0.0333333", "Frame Time:\t0.1");
+    assert_ne!(slow, text);
+    let d = load_bvh_str(&slow, Path::new("slow.bvh"), &LoadOptions::default()).unwrap();
+    let e = d.average_cycle(100).unwrap_err().to_string();
+    assert!(e.contains("slow.bvh") && e.contains("Frame Time") && e.contains("outside human walking"), "{e}");
+}
+
+#[test]
+fn a_csv_whose_rows_collapse_when_resampled_says_why() {
+    let text = "time,a\n0,0\n0.001,1\n0.002,0\n0.003,1\n";
+    let e = synergait::demo::load_csv_str(text, Path::new("dense.csv"), &LoadOptions::default()).unwrap_err();
+    let m = e.to_string();
+    assert!(m.contains("dense.csv") && m.contains("0.003") && m.contains("4 rows") && m.contains("120 Hz"), "{m}");
+    assert!(m.contains("expected times in seconds"), "{m}");
 }

@@ -89,10 +89,13 @@ impl DemoArgs {
     }
 }
 
-/// Load one demonstration and hash its bytes (SHA-256, hex).
+/// Load one demonstration and hash its bytes (SHA-256, hex); the loader's warnings go to stderr.
 pub fn load_hashed(path: &Path, opts: &LoadOptions) -> anyhow::Result<(Demonstration, String)> {
     let bytes = std::fs::read(path).with_context(|| format!("{}: cannot read", path.display()))?;
     let hash = Sha256::digest(&bytes).iter().map(|b| format!("{b:02x}")).collect();
     let demo = load(path, opts)?;
+    for w in &demo.info.warnings {
+        eprintln!("warning: {w}");
+    }
     Ok((demo, hash))
 }

@@ -187,8 +187,21 @@ impl Bvh {
     }
 
     /// Parse BVH text. `file` is used only in error messages. A leading UTF-8 byte-order mark
-    /// (written by some Windows exporters) is skipped.
+    /// (written by some Windows exporters) is skipped. A MOTION section one frame longer or
+    /// shorter than its `Frames:` header is an error here; [`Bvh::parse_lenient`] accepts it.
     pub fn parse(text: &str, file: &Path) -> Result<Bvh, DemoError> {
+        Self::parse_inner(text, file, false).map(|(b, _)| b)
+    }
+
+    /// [`Bvh::parse`], but a MOTION section one frame longer or shorter than its `Frames:`
+    /// header is accepted as other readers do (every frame line present is used), with a
+    /// warning (file, line, counts) in the returned list.
+    pub fn parse_lenient(text: &str, file: &Path) -> Result<(Bvh, Vec<String>), DemoError> {
+        Self::parse_inner(text, file, true)
+    }
+
+    fn parse_inner(text: &str, file: &Path, lenient: bool) -> Result<(Bvh, Vec<String>), DemoError> {
+        let mut warnings = Vec::new();
         let text = text.strip_prefix('\u{feff}').unwrap_or(text);
         let syntax = |line: usize, expected: &str, found: &str| DemoError::Syntax {
             file: file.to_path_buf(),
@@ -357,6 +370,10 @@ impl Bvh {
                     if current.is_none() {
                         return Err(syntax(line, "`OFFSET` or `}` inside End Site", "`End Site`"));
                     }
+                    // Some exporters name or number their End Sites (`End Site 1`, `End Site LeftToe_End`).
+                    if it.peek().is_some_and(|t| t.text != "{") && it.clone().nth(1).is_some_and(|t| t.text == "{") {
+                        it.next();
+                    }
                     let (b, bline) = next(&mut it, "`{`")?;
                     if b != "{" {
                         return Err(syntax(bline, "`{`", &format!("`{b}`")));
@@ -454,8 +471,16 @@ impl Bvh {
             if l.is_empty() {
                 continue;
             }
-            if frames == declared {
+            if frames == declared + usize::from(lenient) {
                 return Err(DemoError::TooManyFrames { file: file.to_path_buf(), line: i + 1, expected: declared });
+            }
+            if frames == declared {
+                warnings.push(format!(
+                    "{}:{}: `Frames:` says {declared} frames, the MOTION section has one more; all {} are used",
+                    file.display(),
+                    i + 1,
+                    declared + 1
+                ));
             }
             let n = l.split_whitespace().count();
             if n != num_channels {
@@ -490,7 +515,12 @@ impl Bvh {
             }
             frames += 1;
         }
-        if frames < declared {
+        if lenient && frames + 1 == declared {
+            warnings.push(format!(
+                "{}:{last_line}: `Frames:` says {declared} frames, the MOTION section has {frames}; the {frames} present are used",
+                file.display()
+            ));
+        } else if frames < declared {
             return Err(DemoError::Truncated {
                 file: file.to_path_buf(),
                 line: last_line,
@@ -498,7 +528,7 @@ impl Bvh {
                 found: frames,
             });
         }
-        Ok(Bvh { joints, frame_time_s, num_channels, motion })
+        Ok((Bvh { joints, frame_time_s, num_channels, motion }, warnings))
     }
 
     /// Write this skeleton and motion as BVH text (numbers in shortest round-trip form, so

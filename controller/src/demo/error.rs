@@ -182,6 +182,23 @@ pub enum DemoError {
         /// This time, s.
         found: f64,
     },
+    /// The CSV's time column spans less than two samples at the loading rate: its rows
+    /// collapse into one frame when resampled.
+    #[error("{}: the time column spans {:.6} s ({first_s} to {last_s} s over {rows} rows): resampled at {rate_hz} Hz that is {frames} frame(s); expected times in seconds spanning at least two samples ({:.6} s) — are the times in another unit (minutes, hours)?", .file.display(), .last_s - .first_s, 1.0 / .rate_hz)]
+    TimeSpanTooShort {
+        /// The file.
+        file: PathBuf,
+        /// Data rows.
+        rows: usize,
+        /// First time stamp, s.
+        first_s: f64,
+        /// Last time stamp, s.
+        last_s: f64,
+        /// The loading rate, Hz.
+        rate_hz: f64,
+        /// Frames after resampling.
+        frames: usize,
+    },
     /// A joint-set TOML file is malformed or inconsistent.
     #[error("{}: invalid joint set: {message}", .file.display())]
     JointSetConfig {

@@ -153,12 +153,29 @@ impl Demonstration {
         }
         let cyc = self.cycles.whole_cycles_s();
         if cyc.is_empty() {
-            let reason = match self.cycles.period_s {
-                None => format!(
+            let reason = match (self.cycles.period_s, self.cycles.implausible_period_s) {
+                (_, Some((p, r))) => format!(
+                        "the legs repeat every {p:.2} s (autocorrelation {r:.2}), outside human walking; {}",
+                        match self.info.format {
+                            SourceFormat::Bvh => format!(
+                                "the header's `Frame Time:` ({:.6} s, {:.1} frames per second) may be wrong",
+                                1.0 / self.info.source_rate_hz,
+                                self.info.source_rate_hz
+                            ),
+                            SourceFormat::Csv => "the time column may not be in seconds".to_string(),
+                        }
+                ),
+                (None, None) => format!(
                     "no autocorrelation peak in the plausible range (clip {:.2} s)",
                     self.clip.frames() as f64 / self.clip.rate_hz
                 ),
-                Some(p) => format!("period {p:.3} s detected but no boundary pair spans a clean whole cycle"),
+                (Some(p), None) => {
+                    let why: Vec<String> = self.cycles.rejected.iter().map(|(_, w)| w.clone()).collect();
+                    format!(
+                        "period {p:.3} s detected but no boundary pair spans a clean whole cycle{}",
+                        if why.is_empty() { String::new() } else { format!(" (every interval dropped: {})", why.join("; ")) }
+                    )
+                }
             };
             return Err(DemoError::NoCycles { file: self.source.clone(), reason });
         }
@@ -230,8 +247,10 @@ fn check_opts(file: &Path, opts: &LoadOptions) -> Result<(), DemoError> {
 /// Load BVH text (`file` names it in errors and in [`Demonstration::source`]).
 pub fn load_bvh_str(text: &str, file: &Path, opts: &LoadOptions) -> Result<Demonstration, DemoError> {
     check_opts(file, opts)?;
-    let bvh = Bvh::parse(text, file)?;
-    from_bvh(&bvh, file, opts)
+    let (bvh, parse_warnings) = Bvh::parse_lenient(text, file)?;
+    let mut d = from_bvh(&bvh, file, opts)?;
+    d.info.warnings.splice(0..0, parse_warnings);
+    Ok(d)
 }
 
 /// Per-frame rotations of the mapped joints (pelvis: global without heading; others local).
@@ -390,6 +409,7 @@ pub fn from_bvh(bvh: &Bvh, file: &Path, opts: &LoadOptions) -> Result<Demonstrat
             by_shape.join(", ")
         ));
     }
+    warnings.extend(cycle_warning(file, &cycles));
     if let Some(f) = &map.fallback_from {
         warnings.push(format!(
             "{}: the skeleton looks like family `{f}` by its names but that family's aliases do not map it; used family `{}`",
@@ -426,6 +446,25 @@ pub fn from_bvh(bvh: &Bvh, file: &Path, opts: &LoadOptions) -> Result<Demonstrat
     })
 }
 
+/// The warning that some detected cycles were dropped: how many, which and why.
+fn cycle_warning(file: &Path, cycles: &Cycles) -> Option<String> {
+    if cycles.rejected.is_empty() || cycles.count() == 0 {
+        return None;
+    }
+    let each: Vec<String> = cycles
+        .rejected
+        .iter()
+        .map(|(k, why)| format!("{:.2}–{:.2} s {why}", cycles.boundary_times_s[*k], cycles.boundary_times_s[*k + 1]))
+        .collect();
+    Some(format!(
+        "{}: kept {} gait cycle(s), dropped {}: {}",
+        file.display(),
+        cycles.count(),
+        cycles.rejected.len(),
+        each.join("; ")
+    ))
+}
+
 /// Load CSV text (`file` names it in errors). Columns are resampled (cubic Hermite on the
 /// time column, so uneven logs are fine) to `opts.rate_hz` starting at the first time stamp.
 pub fn load_csv_str(text: &str, file: &Path, opts: &LoadOptions) -> Result<Demonstration, DemoError> {
@@ -433,11 +472,19 @@ pub fn load_csv_str(text: &str, file: &Path, opts: &LoadOptions) -> Result<Demon
     let log = parse_csv(text, file, opts.csv_columns.as_deref())?;
     let raw = DMatrix::from_fn(log.columns.len(), log.times.len(), |r, c| log.values[c][r]);
     let data = resample(&raw, &log.times, opts.rate_hz);
-    if data.ncols() < 2 {
-        return Err(DemoError::TooFewFrames { file: file.to_path_buf(), found: data.ncols() });
-    }
     let span = log.times[log.times.len() - 1] - log.times[0];
+    if data.ncols() < 2 {
+        return Err(DemoError::TimeSpanTooShort {
+            file: file.to_path_buf(),
+            rows: log.times.len(),
+            first_s: log.times[0],
+            last_s: log.times[log.times.len() - 1],
+            rate_hz: opts.rate_hz,
+            frames: data.ncols(),
+        });
+    }
     let cycles = detect_cycles(&data, &log.columns, opts.rate_hz, &opts.cycle);
+    let warnings: Vec<String> = cycle_warning(file, &cycles).into_iter().collect();
     Ok(Demonstration {
         source: file.to_path_buf(),
         clip: DataMatrix {
@@ -457,7 +504,7 @@ pub fn load_csv_str(text: &str, file: &Path, opts: &LoadOptions) -> Result<Demon
             filled_identity: vec![],
             mapped_by: log.columns.iter().map(|c| (c.clone(), MappedBy::Alias)).collect(),
             family_fallback_from: None,
-            warnings: vec![],
+            warnings,
             tpose_dropped: false,
             source_rate_hz: (log.times.len() - 1) as f64 / span,
             source_frames: log.times.len(),

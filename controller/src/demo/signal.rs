@@ -80,6 +80,11 @@ pub struct Cycles {
     pub whole: Vec<bool>,
     /// Channel whose first-harmonic phase defines the boundaries.
     pub reference_channel: Option<String>,
+    /// Intervals not accepted as whole cycles: (interval index into [`Cycles::whole`], why).
+    pub rejected: Vec<(usize, String)>,
+    /// When no clear period lies in the plausible range: a clear repetition outside it (period
+    /// s, autocorrelation ≥ 0.5), which suggests a wrong `Frame Time:` in a BVH header.
+    pub implausible_period_s: Option<(f64, f64)>,
 }
 
 impl Cycles {
@@ -92,6 +97,8 @@ impl Cycles {
             boundary_times_s: vec![],
             whole: vec![],
             reference_channel: None,
+            rejected: vec![],
+            implausible_period_s: None,
         }
     }
     /// Number of accepted whole cycles.
@@ -237,9 +244,91 @@ pub fn detect_cycles(data: &DMatrix<f64>, names: &[String], rate_hz: f64, opts: 
             boundary_times_s: vec![start, start + period],
             whole: vec![true],
             reference_channel: steady.reference_channel,
+            rejected: vec![],
+            implausible_period_s: None,
         },
+        None if steady.period_s.is_none() || steady.periodicity.is_some_and(|v| v < opts.min_periodicity) => {
+            // Is there a clear repetition outside human walking (a wrong frame time)?
+            let wide = CycleOptions {
+                min_period_s: opts.min_period_s / 5.0,
+                max_period_s: opts.max_period_s * 5.0,
+                ..opts.clone()
+            };
+            let implausible = detect_period(data, names, rate_hz, &wide)
+                .filter(|&(p, v)| v >= 0.5 && !(opts.min_period_s..=opts.max_period_s).contains(&p));
+            Cycles { implausible_period_s: implausible, ..steady }
+        }
         None => steady,
     }
+}
+
+/// Rows of `data` whose names start with one of `prefixes` (all rows if none match).
+fn select(data: &DMatrix<f64>, names: &[String], prefixes: &[String]) -> DMatrix<f64> {
+    let rows: Vec<usize> = (0..data.nrows())
+        .filter(|&r| names.get(r).is_some_and(|s| prefixes.iter().any(|p| s.starts_with(p.as_str()))))
+        .collect();
+    if rows.is_empty() {
+        data.clone()
+    } else {
+        data.select_rows(rows.iter())
+    }
+}
+
+/// A leg-channel period that is twice the hips' own (strides alternating in shape, a
+/// sub-harmonic in knees or ankles): halved when the hip channels repeat at half of it (their
+/// autocorrelation within ±10 % of `period / 2` at least 80 % of that at `period`).
+fn check_half_period(data: &DMatrix<f64>, names: &[String], rate_hz: f64, opts: &CycleOptions, period: f64) -> f64 {
+    let hips: Vec<String> = ["l_hip.", "r_hip."].map(String::from).to_vec();
+    let has_hips = names.iter().any(|n| hips.iter().any(|h| n.starts_with(h.as_str())));
+    if !has_hips || period / 2.0 < opts.min_period_s {
+        return period;
+    }
+    let x = highpass(&select(data, names, &hips), (opts.max_period_s * rate_hz).round().max(1.0) as usize);
+    let lp = (period * rate_hz).round() as usize;
+    if lp + 1 >= x.ncols() * 3 / 4 {
+        return period;
+    }
+    let r = autocorrelation(&x, lp + 1);
+    let (lo, hi) = (((0.45 * lp as f64) as usize).max(1), (0.55 * lp as f64).ceil() as usize);
+    let Some(best) = (lo..=hi.min(lp)).max_by(|&a, &b| r[a].total_cmp(&r[b])) else { return period };
+    if r[lp] > 0.0 && r[best] >= 0.8 * r[lp] {
+        best as f64 / rate_hz
+    } else {
+        period
+    }
+}
+
+/// Whole cycles whose shape is far from the others' (a stop, a turn, a stumble): each cycle on
+/// the period channels resampled to 50 phases; its RMS distance to the phase-wise median cycle,
+/// relative to the median cycle's own RMS variation, above 0.5 and above 2.5 × the median of
+/// those distances is an outlier. Needs at least 3 cycles. Returns (cycle index, distance).
+fn shape_outliers(x: &DMatrix<f64>, rate_hz: f64, cycles: &[(f64, f64)]) -> Vec<(usize, f64)> {
+    if cycles.len() < 3 {
+        return vec![];
+    }
+    let mats: Vec<DMatrix<f64>> = cycles.iter().map(|c| average_cycles(x, rate_hz, &[*c], 50)).collect();
+    let mut median = DMatrix::zeros(x.nrows(), 50);
+    for r in 0..x.nrows() {
+        for j in 0..50 {
+            let mut v: Vec<f64> = mats.iter().map(|m| m[(r, j)]).collect();
+            v.sort_by(f64::total_cmp);
+            median[(r, j)] = v[v.len() / 2];
+        }
+    }
+    let mut centred = median.clone();
+    for mut row in centred.row_iter_mut() {
+        let m = row.mean();
+        row.add_scalar_mut(-m);
+    }
+    let scale = centred.norm();
+    if scale <= 0.0 {
+        return vec![];
+    }
+    let dist: Vec<f64> = mats.iter().map(|m| (m - &median).norm() / scale).collect();
+    let mut sorted = dist.clone();
+    sorted.sort_by(f64::total_cmp);
+    let typical = sorted[sorted.len() / 2];
+    dist.iter().enumerate().filter(|(_, d)| **d > 0.5 && **d > 2.5 * typical).map(|(k, d)| (k, *d)).collect()
 }
 
 /// Largest mismatch of a short clip's closing cycle: mean squared difference between the pose at
@@ -314,6 +403,7 @@ fn steady_cycles(data: &DMatrix<f64>, names: &[String], rate_hz: f64, opts: &Cyc
     let Some((period, val)) = detect_period(data, names, rate_hz, opts) else {
         return Cycles::none();
     };
+    let period = check_half_period(data, names, rate_hz, opts, period);
     let n = data.ncols();
     let p = period * rate_hz; // samples per cycle
     let w = 2.0 * PI / p;
@@ -410,15 +500,37 @@ fn steady_cycles(data: &DMatrix<f64>, names: &[String], rate_hz: f64, opts: &Cyc
     let mut med: Vec<f64> = ampl[valid_lo..=valid_hi].to_vec();
     med.sort_by(f64::total_cmp);
     let median = med[med.len() / 2];
-    let whole: Vec<bool> = times
+    let mut rejected = Vec::new();
+    let mut whole: Vec<bool> = times
         .windows(2)
-        .map(|ab| {
+        .enumerate()
+        .map(|(k, ab)| {
             let d = ab[1] - ab[0];
             let (i0, i1) = (ab[0].ceil() as usize, (ab[1].floor() as usize).min(n - 1));
             let mean_amp = if i1 >= i0 { ampl[i0..=i1].iter().sum::<f64>() / (i1 - i0 + 1) as f64 } else { 0.0 };
-            val >= opts.min_periodicity && d >= 0.75 * p && d <= 1.33 * p && mean_amp >= 0.35 * median
+            let why = if val < opts.min_periodicity {
+                Some(format!("the clip is not steady (periodicity {val:.2} < {})", opts.min_periodicity))
+            } else if !(0.75 * p..=1.33 * p).contains(&d) {
+                Some(format!("lasts {:.2} s against the {period:.2} s period", d / rate_hz))
+            } else if mean_amp < 0.35 * median {
+                Some(format!("moves {:.0} % as much as the clip's median (standing, starting or stopping)", 100.0 * mean_amp / median.max(1e-12)))
+            } else {
+                None
+            };
+            if let Some(w) = why {
+                rejected.push((k, w));
+            }
+            rejected.last().is_none_or(|(r, _)| *r != k)
         })
         .collect();
+    let accepted: Vec<usize> = (0..whole.len()).filter(|&k| whole[k]).collect();
+    let spans: Vec<(f64, f64)> = accepted.iter().map(|&k| (times[k] / rate_hz, times[k + 1] / rate_hz)).collect();
+    for (i, dist) in shape_outliers(&select(data, names, &opts.period_prefixes), rate_hz, &spans) {
+        let k = accepted[i];
+        whole[k] = false;
+        rejected.push((k, format!("its shape differs from the other cycles' ({dist:.2} of their variation: a turn, a stop or a stumble)")));
+    }
+    rejected.sort_by_key(|(k, _)| *k);
     Cycles {
         period_s: Some(period),
         periodicity: Some(val),
@@ -426,6 +538,8 @@ fn steady_cycles(data: &DMatrix<f64>, names: &[String], rate_hz: f64, opts: &Cyc
         boundary_times_s: times.iter().map(|t| t / rate_hz).collect(),
         whole,
         reference_channel: names.get(refc).cloned(),
+        rejected,
+        implausible_period_s: None,
     }
 }
 
@@ -514,6 +628,37 @@ mod tests {
             let max_step = (0..99).map(|j| (avg[(r, j + 1)] - avg[(r, j)]).abs()).fold(0.0, f64::max);
             assert!(jump <= 1.2 * max_step, "row {r}: wrap jump {jump} vs steps {max_step}");
         }
+    }
+
+    #[test]
+    fn a_leg_period_twice_the_hips_is_halved() {
+        // Hips at 1.1 s; knee and ankle dominated by a 2.2 s component (strides alternating).
+        let rate = 120.0;
+        let n = (12.0 * rate) as usize;
+        let names: Vec<String> = ["l_hip.x", "r_hip.x", "l_knee.x", "l_ankle.x"].map(String::from).to_vec();
+        let m = DMatrix::from_fn(4, n, |r, c| {
+            let ph = 2.0 * PI * (c as f64 / rate) / 1.1;
+            match r {
+                0 => 0.3 * ph.cos(),
+                1 => -0.3 * ph.cos(),
+                _ => 1.0 * (0.5 * ph).cos() + 0.05 * ph.sin(),
+            }
+        });
+        let o = CycleOptions::default();
+        let (raw, _) = detect_period(&m, &names, rate, &o).unwrap();
+        assert!((raw - 2.2).abs() < 0.05, "the legs alone repeat every {raw}");
+        let c = detect_cycles(&m, &names, rate, &o);
+        assert!((c.period_s.unwrap() - 1.1).abs() < 0.02, "{:?}", c.period_s);
+    }
+
+    #[test]
+    fn a_repetition_outside_walking_is_reported() {
+        let rate = 120.0;
+        let (m, names) = gait(rate, 20.0, 4.3, 0.0);
+        let c = detect_cycles(&m, &names, rate, &CycleOptions::default());
+        assert_eq!(c.count(), 0);
+        let (p, r) = c.implausible_period_s.unwrap();
+        assert!((p - 4.3).abs() < 0.05 && r > 0.9, "{p} {r}");
     }
 
     #[test]
