@@ -53,8 +53,16 @@ fn too_many_and_too_few_numbers_on_a_frame_line() {
     assert!(m.contains("bad.bvh:20:") && m.contains("frame 1 has 10 numbers, expected 9"), "{m}");
     let m = err(&bvh(3, &[F, F, "0 90 0 0 0 0 10 0"]));
     assert!(m.contains("bad.bvh:21:") && m.contains("frame 2 has 8 numbers, expected 9"), "{m}");
-    let m = err(&bvh(2, &[F, F, F]));
-    assert!(m.contains("bad.bvh:21:") && m.contains("expected 2 frames") && m.contains("extra frame line"), "{m}");
+    // One frame line more than `Frames:` is accepted with a warning (as other readers do); two are not.
+    let d = load_bvh_str(&bvh(2, &[F, F, F]), Path::new("bad.bvh"), &opts()).unwrap();
+    assert_eq!(d.info.source_frames, 3);
+    assert!(
+        d.info.warnings.iter().any(|w| w.contains("bad.bvh:21:") && w.contains("one more")),
+        "{:?}",
+        d.info.warnings
+    );
+    let m = err(&bvh(2, &[F, F, F, F]));
+    assert!(m.contains("bad.bvh:22:") && m.contains("expected 2 frames") && m.contains("extra frame line"), "{m}");
 }
 
 #[test]
@@ -108,7 +116,8 @@ fn joint_set_the_file_cannot_fill() {
     assert!(matches!(e, DemoError::MissingJoints { .. }));
     assert!(m.contains("family `generic`") && m.contains("paper17"), "{m}");
     assert!(m.contains("missing joint(s) spine, head, l_shoulder"), "{m}");
-    assert!(m.contains("l_knee: [LeftLeg, LeftLowerLeg"), "{m}");
+    assert!(m.contains("l_knee: [LeftLeg, LeftLowLeg"), "{m}");
+    assert!(m.contains("the skeleton's shape"), "{m}");
     assert!(!m.contains("pelvis:"), "pelvis (Hips) was found: {m}");
     // neck and chest are identity-on-missing, so they are not listed
     assert!(!m.contains("neck") && !m.contains("chest"), "{m}");

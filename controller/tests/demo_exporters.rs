@@ -386,7 +386,10 @@ fn every_convention_maps_every_joint_to_the_same_bone_and_fits_as_well() {
         }
     }
     let rate = fit as f64 / tried.max(1) as f64;
-    eprintln!("exporter-style clips that load and fit (q@3 ≥ 0.90, within 0.01 of clean): {fit} of {tried} ({:.0} %)", 100.0 * rate);
+    eprintln!(
+        "exporter-style clips that load and fit (q@3 ≥ 0.90, within 0.01 of clean): {fit} of {tried} ({:.0} %)",
+        100.0 * rate
+    );
     for r in &report {
         eprintln!("  not fitted: {r}");
     }

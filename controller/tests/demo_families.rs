@@ -76,7 +76,7 @@ fn strict_mode_reports_missing_neck_and_names_tried() {
     let o = LoadOptions { strict: true, ..LoadOptions::default() };
     let m = load_bvh_str(&xyz_inches_no_neck(10), Path::new("mixamo.bvh"), &o).unwrap_err().to_string();
     assert!(m.contains("mixamo.bvh") && m.contains("missing joint(s) neck;"), "{m}");
-    assert!(m.contains("neck: [Neck, Neck1, neckLower]"), "{m}");
+    assert!(m.contains("neck: [Neck, Neck1, neckLower, lowerneck]"), "{m}");
 }
 
 fn shared(name: &str) -> Option<PathBuf> {

@@ -9,7 +9,6 @@ use std::path::{Path, PathBuf};
 use synergait::demo::bvh::Bvh;
 use synergait::demo::retarget::{
     anatomical_angles, anatomical_angles_file, retarget, AnatomicalAngles, AnatomyOptions, RetargetConfig,
-    RetargetError,
 };
 use synergait::demo::{load_csv_str, LoadOptions};
 
@@ -427,19 +426,21 @@ fn config_errors_name_file_and_key() {
 
 #[test]
 fn missing_joints_are_named() {
-    // No legs at all: the joint-set mapping names the missing joints and the file.
+    // Knees under names no alias knows are found by the skeleton's shape.
     let text = bvh_text(&[vec![], vec![]]);
     let cut = text.replace("LeftLeg", "LeftShin_").replace("RightLeg", "RightShin_");
-    let bvh = Bvh::parse(&cut, Path::new("legless.bvh")).unwrap();
-    let e = anatomical_angles(
-        &bvh,
-        Path::new("legless.bvh"),
-        &AnatomyOptions { drop_frame0: Some(false), ..AnatomyOptions::default() },
-    )
-    .unwrap_err();
-    assert!(matches!(e, RetargetError::Demo(_)), "{e:?}");
-    let msg = e.to_string();
-    assert!(msg.contains("legless.bvh") && msg.contains("l_knee") && msg.contains("r_knee"), "{msg}");
+    let bvh = Bvh::parse(&cut, Path::new("renamed.bvh")).unwrap();
+    let opts = AnatomyOptions { drop_frame0: Some(false), ..AnatomyOptions::default() };
+    assert!(anatomical_angles(&bvh, Path::new("renamed.bvh"), &opts).is_ok());
+    // Zero-length legs: refused with the file named, not mapped to nonsense.
+    let mut b = bvh.clone();
+    for j in &mut b.joints {
+        if j.name.ends_with("Shin_") || j.name.ends_with("Foot") || j.name.ends_with("ToeBase") {
+            j.offset *= 0.0;
+        }
+    }
+    let msg = anatomical_angles(&b, Path::new("legless.bvh"), &opts).unwrap_err().to_string();
+    assert!(msg.contains("legless.bvh"), "{msg}");
     // An ankle with neither a child joint nor an End Site: no foot direction.
     let text = bvh_text(&[vec![], vec![]]);
     let start = text.find("JOINT LeftToeBase").unwrap();

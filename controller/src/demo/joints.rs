@@ -219,7 +219,8 @@ impl JointSet {
             self.joints.iter().zip(f).filter(|(j, b)| b.is_none() && j.if_missing == IfMissing::Error).count()
         };
         if found.iter().any(Option::is_none) {
-            if let Some(catch_all) = self.families.iter().rev().find(|f| f.detect.is_empty() && f.detect_offsets.is_empty())
+            if let Some(catch_all) =
+                self.families.iter().rev().find(|f| f.detect.is_empty() && f.detect_offsets.is_empty())
             {
                 if catch_all.name != fam.name {
                     let alt = self.by_names(catch_all, bvh);

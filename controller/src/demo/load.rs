@@ -155,15 +155,15 @@ impl Demonstration {
         if cyc.is_empty() {
             let reason = match (self.cycles.period_s, self.cycles.implausible_period_s) {
                 (_, Some((p, r))) => format!(
-                        "the legs repeat every {p:.2} s (autocorrelation {r:.2}), outside human walking; {}",
-                        match self.info.format {
-                            SourceFormat::Bvh => format!(
-                                "the header's `Frame Time:` ({:.6} s, {:.1} frames per second) may be wrong",
-                                1.0 / self.info.source_rate_hz,
-                                self.info.source_rate_hz
-                            ),
-                            SourceFormat::Csv => "the time column may not be in seconds".to_string(),
-                        }
+                    "the legs repeat every {p:.2} s (autocorrelation {r:.2}), outside human walking; {}",
+                    match self.info.format {
+                        SourceFormat::Bvh => format!(
+                            "the header's `Frame Time:` ({:.6} s, {:.1} frames per second) may be wrong",
+                            1.0 / self.info.source_rate_hz,
+                            self.info.source_rate_hz
+                        ),
+                        SourceFormat::Csv => "the time column may not be in seconds".to_string(),
+                    }
                 ),
                 (None, None) => format!(
                     "no autocorrelation peak in the plausible range (clip {:.2} s)",
@@ -173,7 +173,11 @@ impl Demonstration {
                     let why: Vec<String> = self.cycles.rejected.iter().map(|(_, w)| w.clone()).collect();
                     format!(
                         "period {p:.3} s detected but no boundary pair spans a clean whole cycle{}",
-                        if why.is_empty() { String::new() } else { format!(" (every interval dropped: {})", why.join("; ")) }
+                        if why.is_empty() {
+                            String::new()
+                        } else {
+                            format!(" (every interval dropped: {})", why.join("; "))
+                        }
                     )
                 }
             };
@@ -394,7 +398,8 @@ pub fn from_bvh(bvh: &Bvh, file: &Path, opts: &LoadOptions) -> Result<Demonstrat
         .map(|(s, b)| (s.name.clone(), b.map(|b| bvh.joints[b].name.clone())))
         .collect::<Vec<_>>();
     let filled_identity = joint_sources.iter().filter(|(_, b)| b.is_none()).map(|(j, _)| j.clone()).collect();
-    let mapped_by: Vec<(String, MappedBy)> = set.joints.iter().zip(&map.by).map(|(j, b)| (j.name.clone(), *b)).collect();
+    let mapped_by: Vec<(String, MappedBy)> =
+        set.joints.iter().zip(&map.by).map(|(j, b)| (j.name.clone(), *b)).collect();
     let mut warnings = Vec::new();
     let by_shape: Vec<String> = joint_sources
         .iter()

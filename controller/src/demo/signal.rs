@@ -513,7 +513,10 @@ fn steady_cycles(data: &DMatrix<f64>, names: &[String], rate_hz: f64, opts: &Cyc
             } else if !(0.75 * p..=1.33 * p).contains(&d) {
                 Some(format!("lasts {:.2} s against the {period:.2} s period", d / rate_hz))
             } else if mean_amp < 0.35 * median {
-                Some(format!("moves {:.0} % as much as the clip's median (standing, starting or stopping)", 100.0 * mean_amp / median.max(1e-12)))
+                Some(format!(
+                    "moves {:.0} % as much as the clip's median (standing, starting or stopping)",
+                    100.0 * mean_amp / median.max(1e-12)
+                ))
             } else {
                 None
             };
@@ -528,7 +531,12 @@ fn steady_cycles(data: &DMatrix<f64>, names: &[String], rate_hz: f64, opts: &Cyc
     for (i, dist) in shape_outliers(&select(data, names, &opts.period_prefixes), rate_hz, &spans) {
         let k = accepted[i];
         whole[k] = false;
-        rejected.push((k, format!("its shape differs from the other cycles' ({dist:.2} of their variation: a turn, a stop or a stumble)")));
+        rejected.push((
+            k,
+            format!(
+                "its shape differs from the other cycles' ({dist:.2} of their variation: a turn, a stop or a stumble)"
+            ),
+        ));
     }
     rejected.sort_by_key(|(k, _)| *k);
     Cycles {
@@ -653,8 +661,13 @@ mod tests {
 
     #[test]
     fn a_repetition_outside_walking_is_reported() {
+        // A walk whose frame time is four times too long: strides of 4.3 s.
         let rate = 120.0;
-        let (m, names) = gait(rate, 20.0, 4.3, 0.0);
+        let names: Vec<String> = ["l_hip.x", "r_hip.x", "l_knee.x"].map(String::from).to_vec();
+        let m = DMatrix::from_fn(3, 20 * 120, |r, c| {
+            let ph = 2.0 * PI * (c as f64 / rate) / 4.3;
+            [ph.cos(), -ph.cos(), ph.sin()][r]
+        });
         let c = detect_cycles(&m, &names, rate, &CycleOptions::default());
         assert_eq!(c.count(), 0);
         let (p, r) = c.implausible_period_s.unwrap();
