@@ -22,6 +22,7 @@ mod navigation;
 mod odometry;
 mod pattern;
 mod plots;
+mod push_recovery;
 mod retarget;
 mod scenes;
 mod sim_coupling;

@@ -2,7 +2,8 @@
 //! the gait's nominal, or the capture point moves further than `capture_m` (see
 //! [`super::capture_point`]), the gait pauses: its weight against the standing pose falls to 0
 //! over `stop_s`, the robot stands until the error has stayed under both bounds for `hold_s`,
-//! then the gait comes back over `resume_s` (smoothstep). Counted in the summary
+//! then the gait comes back over `resume_s` (smoothstep; the restart's own transient does not
+//! stop it again: a stop needs the gait back at full weight). Counted in the summary
 //! (`stability_stops`: count, first and last time, time paused).
 //! Units: radians, metres, seconds; fixed-size state.
 
@@ -106,7 +107,7 @@ impl StabilityStop {
         }
         let over = tilt.abs() > q.tilt_rad || capture.abs() > q.capture_m;
         self.state = match self.state {
-            State::Walking | State::Resuming { .. } if over && armed => {
+            State::Walking if over && armed => {
                 self.report.count += 1;
                 self.report.first_s.get_or_insert(t);
                 self.report.last_s = Some(t);
