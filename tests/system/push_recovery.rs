@@ -64,7 +64,7 @@ fn the_stability_stop_pauses_and_resumes_the_gait() {
         if r.fall_tick.is_none() && st.count > 0 {
             stopped += 1;
             let first = st.first_s.unwrap();
-            assert!(first >= 10.0 && first < 12.0, "the stop follows the push: {st:?}");
+            assert!((10.0..12.0).contains(&first), "the stop follows the push: {st:?}");
             // Paused for at least the hold, and not for the rest of the run: it resumed.
             assert!(st.paused_s > 0.5 && st.paused_s < 16.0 - first, "paused, then resumed: {st:?}");
         }

@@ -88,9 +88,9 @@ impl TorsoReference {
         Self { cfg: *cfg, bins: [Bin::default(); MAX_BINS], error: None }
     }
 
-    /// Updates with this tick's `imu` reading at gait phase `phase` (cycles, any real: taken mod
-    /// 1) over the control period `dt`, s; the bin's mean is not moved when `freeze`. Returns the
-    /// error (`None` without an IMU).
+    /// Updates with this tick's `imu` reading at gait phase `phase` (cycles, any real number,
+    /// taken modulo one cycle) over the control period `dt`, s; the bin's mean is not moved when
+    /// `freeze`. Returns the error (`None` without an IMU).
     pub fn update(&mut self, imu: Option<&ImuReading>, phase: f64, dt: f64, freeze: bool) -> Option<TorsoError> {
         let Some(imu) = imu else {
             self.error = None;
