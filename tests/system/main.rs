@@ -23,6 +23,7 @@ mod navigation;
 mod odometry;
 mod pattern;
 mod plots;
+mod push_recovery;
 mod retarget;
 mod scenes;
 mod servo_model;
