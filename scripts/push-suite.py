@@ -54,7 +54,7 @@ def trial(binary, config, ns, direction, seed):
     cmd = [binary, "sim", "--config", config, "--json", "--duration", "16", "--seed", str(seed),
            "--push-at", f"{at:.2f}", "--push-ns", str(ns), "--push-dir", DIRS[direction]]
     out = subprocess.run(cmd, capture_output=True, text=True)
-    if out.returncode != 0:
+    if out.returncode not in (0, 4):  # 4: a robot fell (a result, not an error)
         sys.exit(f"{' '.join(cmd)} failed: {out.stderr.strip()}")
     d = json.loads(out.stdout)
     return {"seed": seed, "push_at_s": at, "fell": d["falls"] > 0, "fall_time_s": d["fall_time_s"],

@@ -46,7 +46,7 @@ def config(base, edits, extra=""):
 
 def run(binary, *args):
     out = subprocess.run([binary, *args], cwd=ROOT, capture_output=True, text=True)
-    if out.returncode != 0:
+    if out.returncode not in (0, 4):  # 4: a robot fell (a result, not an error)
         sys.exit(f"{' '.join(args)}: {out.stderr.strip()}")
     return json.loads(out.stdout)
 

@@ -1,5 +1,5 @@
 //! Push recovery on short runs (the full suite is `scripts/push-suite.py`, see the README): the
-//! shipped step adjustment and stability stop survive backward pushes the open-loop gait falls
+//! step adjustment and stability stop (opt-in in `[feedback]`) survive backward pushes the open-loop gait falls
 //! over, the stop pauses and resumes the gait, and neither fires on an unpushed walk.
 
 use synergait::control::RunSummary;
@@ -33,19 +33,20 @@ fn pushed(cfg: &std::path::Path, seed: u64, ns: f64, dir: &str) -> RunSummary {
     .unwrap()
 }
 
-const OFF: [(&str, &str); 2] = [
-    ("[feedback.step]          # step adjustment: the capture point's error moves the swing foot\nenabled = true", "[feedback.step]\nenabled = false"),
-    ("[feedback.stop]          # stability stop: pause the gait and stand when the torso tips, then resume\nenabled = true", "[feedback.stop]\nenabled = false"),
+/// The step adjustment and the stability stop switched on (both ship off, opt-in).
+const ON: [(&str, &str); 2] = [
+    ("[feedback.step]          # step adjustment: the capture point's error moves the swing foot\nenabled = false", "[feedback.step]\nenabled = true"),
+    ("[feedback.stop]          # stability stop: pause the gait and stand when the torso tips, then resume\nenabled = false", "[feedback.stop]\nenabled = true"),
 ];
 
 #[test]
-fn backward_pushes_are_survived_with_the_shipped_feedback_and_not_without() {
-    let on = config(&[]);
-    let off = config(&OFF);
+fn backward_pushes_are_survived_with_step_adjustment_and_stop_and_not_without() {
+    let on = config(&ON);
+    let off = config(&[]);
     let mut fell_off = 0;
     for seed in 1..=4 {
         let s = pushed(on.path(), seed, 1.0, "-1,0");
-        assert!(s.robots[0].fall_tick.is_none(), "seed {seed}: fell with the shipped feedback\n{s}");
+        assert!(s.robots[0].fall_tick.is_none(), "seed {seed}: fell with step adjustment and stop\n{s}");
         let o = pushed(off.path(), seed, 1.0, "-1,0");
         fell_off += usize::from(o.robots[0].fall_tick.is_some());
     }
@@ -54,7 +55,7 @@ fn backward_pushes_are_survived_with_the_shipped_feedback_and_not_without() {
 
 #[test]
 fn the_stability_stop_pauses_and_resumes_the_gait() {
-    let cfg = config(&[]);
+    let cfg = config(&ON);
     // Sideways pushes of 1.0 N·s tip the torso beyond the stop's bound.
     let mut stopped = 0;
     for seed in 1..=3 {

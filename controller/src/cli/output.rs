@@ -14,7 +14,8 @@ use crate::scenario::Report;
 /// Exit status of a run whose commanded safe state the plant did not confirm (the robot may not
 /// be in the state the config asks for).
 pub const EXIT_SAFE_STATE_FAILED: u8 = 3;
-/// Exit status of a hardware run that ended because the robot fell (it is in `safety.on_fall`).
+/// Exit status of a run in which a robot fell: on hardware the robot is in `safety.on_fall`; in
+/// `sim`, any robot of the scene fell.
 pub const EXIT_FELL: u8 = 4;
 /// Exit status of a run that ended in a bus fault (the robot is in its safe state).
 pub const EXIT_BUS_FAULT: u8 = 5;
@@ -126,10 +127,18 @@ fn fault_exit(r: &Report) -> anyhow::Result<()> {
 }
 
 /// The exit status of a `synergait sim` by how it ended: a safe state not confirmed
-/// ([`EXIT_SAFE_STATE_FAILED`]), a fault of the run (see [`run_exit`]'s codes), else success.
+/// ([`EXIT_SAFE_STATE_FAILED`]), a fault of the run (see [`run_exit`]'s codes), a robot that fell
+/// ([`EXIT_FELL`]; the summary and `--json` are printed first), else success.
 pub fn sim_exit(r: &Report) -> anyhow::Result<()> {
     check_safe_state(r)?;
-    fault_exit(r)
+    fault_exit(r)?;
+    let robots = &r.summary.robots;
+    let fell = robots.iter().filter(|x| x.fall_tick.is_some()).count();
+    if fell > 0 {
+        let message = format!("{fell} of {} robots fell (the summary says when)", robots.len());
+        return Err(Exit { code: EXIT_FELL, message }.into());
+    }
+    Ok(())
 }
 
 /// The exit status of a `synergait run` by how it ended, in this order: a safe state not
@@ -240,7 +249,9 @@ mod tests {
         let x = sim_exit(&unstable).unwrap_err();
         let x = x.downcast_ref::<Exit>().expect("an Exit");
         assert!(x.code == EXIT_SIM_UNSTABLE && x.message.contains("tick 12"), "{}", x.message);
-        assert!(sim_exit(&report(StopReason::AllRobotsSafe, true, false)).is_ok(), "a fall in sim exits 0");
+        let x = sim_exit(&report(StopReason::AllRobotsSafe, true, false)).unwrap_err();
+        let x = x.downcast_ref::<Exit>().expect("an Exit");
+        assert!(x.code == EXIT_FELL && x.message.contains("fell"), "a fall in sim: {}", x.message);
         // A safe state not confirmed outranks everything.
         let (c, m) = code(&report(StopReason::BusFault("x".into()), true, true), None);
         assert!(c == EXIT_SAFE_STATE_FAILED && m.contains("no answer"), "{m}");
