@@ -3,66 +3,13 @@
 //! a walk with a stop spliced in. Each must load, and its synergy quality must stay within 0.01
 //! of the clean clip's. Skipped (with a message) when ../shared is absent.
 
-use std::path::{Path, PathBuf};
+mod demo_support;
+
+use std::path::Path;
 use std::process::Command;
 
-use synergait::demo::bvh::Bvh;
-use synergait::demo::{load, DataMatrix, LoadOptions};
-use synergait::synergy::anechoic::AnechoicOptions;
-use synergait::synergy::learn::{anechoic_curve, stack, CycleInput, DelaySharing, StyleInput};
-use synergait::synergy::quality::quality;
-
-fn clip(name: &str) -> Option<PathBuf> {
-    let p = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../shared/data/mocap").join(name);
-    if p.is_file() {
-        Some(p)
-    } else {
-        eprintln!("SKIPPED: shared clip {} not found", p.display());
-        None
-    }
-}
-
-fn parse(p: &Path) -> Bvh {
-    Bvh::parse(&std::fs::read_to_string(p).unwrap(), p).unwrap()
-}
-
-/// `b` without joint `name`: its children hang from its parent (offsets composed), its channels
-/// leave every frame.
-fn drop_joint(b: &Bvh, name: &str) -> Bvh {
-    let k = b.find(name).unwrap_or_else(|| panic!("no joint {name}"));
-    let gone = &b.joints[k];
-    let (c0, nc) = (gone.first_channel, gone.channels.len());
-    let mut joints = Vec::new();
-    for (i, j) in b.joints.iter().enumerate() {
-        if i == k {
-            continue;
-        }
-        let mut j = j.clone();
-        let mut parent = j.parent;
-        if parent == Some(k) {
-            parent = gone.parent;
-            j.offset += gone.offset;
-        }
-        j.parent = parent.map(|p| if p > k { p - 1 } else { p });
-        if j.first_channel > c0 {
-            j.first_channel -= nc;
-        }
-        joints.push(j);
-    }
-    let n = b.num_channels;
-    let motion: Vec<f64> = (0..b.frames())
-        .flat_map(|f| {
-            b.motion[f * n..(f + 1) * n].iter().enumerate().filter(|(c, _)| !(c0..c0 + nc).contains(c)).map(|(_, v)| *v)
-        })
-        .collect();
-    Bvh { joints, frame_time_s: b.frame_time_s, num_channels: n - nc, motion }
-}
-
-/// Frames `from..to` of `b`.
-fn cut(b: &Bvh, from: usize, to: usize) -> Bvh {
-    let n = b.num_channels;
-    Bvh { motion: b.motion[from * n..to * n].to_vec(), ..b.clone() }
-}
+use demo_support::{clip, cut, drop_joint, parse, q3_of};
+use synergait::demo::{load, LoadOptions};
 
 /// The anechoic quality with 3 sources (`synergait compare --json`).
 fn q3(p: &Path) -> f64 {
@@ -74,15 +21,6 @@ fn q3(p: &Path) -> f64 {
     assert!(out.status.success(), "{}: {}", p.display(), String::from_utf8_lossy(&out.stderr));
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     v["quality"]["anechoic"][2].as_f64().unwrap()
-}
-
-/// The anechoic quality with 3 sources of one average cycle.
-fn q3_of(cycle: DataMatrix) -> f64 {
-    let styles =
-        [StyleInput { name: "a".into(), inputs: vec![CycleInput { path: "a".into(), sha256: String::new(), cycle }] }];
-    let stacked = stack(&styles).unwrap();
-    let fits = anechoic_curve(&stacked, DelaySharing::PerRow, None, 3, &AnechoicOptions::default(), &mut |_| {});
-    quality(&stacked.data, &fits[2].reconstruct()).unwrap().q
 }
 
 #[test]

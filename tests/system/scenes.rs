@@ -7,7 +7,8 @@ use std::path::{Path, PathBuf};
 
 use synergait_system_tests::{root, BIN};
 
-/// Runs `synergait sim --scene <scene> --json <extra…>`; the JSON summary.
+/// Runs `synergait sim --scene <scene> --json <extra…>`; the JSON summary (exit status 0, or 4 when
+/// a robot fell).
 fn sim_scene(scene: &Path, extra: &[&str]) -> serde_json::Value {
     let o = std::process::Command::new(BIN.path())
         .args(["sim", "--json", "--scene"])
@@ -16,8 +17,19 @@ fn sim_scene(scene: &Path, extra: &[&str]) -> serde_json::Value {
         .current_dir(root())
         .output()
         .unwrap();
-    assert!(o.status.success(), "sim --scene {} failed: {}", scene.display(), String::from_utf8_lossy(&o.stderr));
-    serde_json::from_slice(&o.stdout).unwrap_or_else(|e| panic!("{e}: {}", String::from_utf8_lossy(&o.stdout)))
+    let fell = o.status.code() == Some(4);
+    assert!(
+        o.status.success() || fell,
+        "sim --scene {} failed: {}",
+        scene.display(),
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let v: serde_json::Value =
+        serde_json::from_slice(&o.stdout).unwrap_or_else(|e| panic!("{e}: {}", String::from_utf8_lossy(&o.stdout)));
+    // Exit status 4 exactly when a robot of the scene fell.
+    let falls = v["scene"]["falls"].as_u64().or_else(|| v["falls"].as_u64()).unwrap_or(0);
+    assert_eq!(fell, falls > 0, "exit status {:?} with {falls} falls", o.status.code());
+    v
 }
 
 /// Runs `synergait sim --scene <scene> <extra…>`, expecting it to fail; its stderr.

@@ -358,24 +358,7 @@ mod tests {
         assert!(p.abs() < 1e-12 && (r - 0.1).abs() < 1e-12);
     }
 
-    /// Bus order of these tests: r/l hip roll, r/l hip pitch, r/l knee, r/l ankle pitch, r/l ankle roll.
-    fn names() -> Vec<String> {
-        [
-            "r_hip_roll",
-            "l_hip_roll",
-            "r_hip_pitch",
-            "l_hip_pitch",
-            "r_knee",
-            "l_knee",
-            "r_ank_pitch",
-            "l_ank_pitch",
-            "r_ank_roll",
-            "l_ank_roll",
-        ]
-        .iter()
-        .map(|s| s.to_string())
-        .collect()
-    }
+    use crate::control::leg_joints::tests::names;
 
     fn upright() -> ImuReading {
         ImuReading { quat: [1.0, 0.0, 0.0, 0.0], gyro: [0.0; 3], accel: [0.0, 0.0, 9.81] }

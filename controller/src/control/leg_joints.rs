@@ -78,10 +78,12 @@ pub(crate) fn add(cmds: &mut [f64], i: usize, v: f64) {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
 
-    fn names() -> Vec<String> {
+    /// Bus order of the leg tests: r/l hip roll, r/l hip pitch, r/l knee, r/l ankle pitch, r/l
+    /// ankle roll.
+    pub(crate) fn names() -> Vec<String> {
         [
             "r_hip_roll",
             "l_hip_roll",
