@@ -533,3 +533,25 @@ fn shipped_human_model_matches_code_and_config() {
         assert_eq!(hash, input.sha256, "{style}: the retargeted CSV differs from the one the shipped model was learned from; rerun scripts/make-human-model.sh");
     }
 }
+
+#[test]
+fn a_motion_section_one_frame_longer_than_its_header_retargets_with_a_warning() {
+    let n = 40;
+    let frames: Vec<Pose> = (0..n).map(|f| vec![(2, [wave(35.0, 30.0, f), 0.0, 0.0])]).collect();
+    let text = bvh_text(&frames);
+    let last = text.lines().last().unwrap().to_string();
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("extra.bvh");
+    std::fs::write(&p, format!("{}\n{last}\n", text.trim_end())).unwrap();
+    // The strict parser refuses it; the retarget reads it as `learn` does, and says so.
+    assert!(Bvh::parse(&std::fs::read_to_string(&p).unwrap(), &p).is_err());
+    let opts = AnatomyOptions { drop_frame0: Some(false), ..AnatomyOptions::default() };
+    let a = anatomical_angles_file(&p, &opts).unwrap();
+    assert_eq!(a.warnings.len(), 1, "{:?}", a.warnings);
+    assert!(a.warnings[0].contains("Frames:") && a.warnings[0].contains("extra.bvh"), "{}", a.warnings[0]);
+    assert_eq!(a.get("l_knee_flexion").unwrap().len(), n + 1, "every frame present is used");
+    // A clean file has no warning.
+    let q = dir.path().join("clean.bvh");
+    std::fs::write(&q, &text).unwrap();
+    assert!(anatomical_angles_file(&q, &opts).unwrap().warnings.is_empty());
+}

@@ -70,9 +70,19 @@ pub fn run(a: RetargetArgs) -> anyhow::Result<()> {
         UpAxis::Z => Axis::Z,
     };
     let opts = AnatomyOptions { joint_set, up_axis, drop_frame0: None };
+    let warn = |x: &crate::demo::retarget::AnatomicalAngles| {
+        for w in &x.warnings {
+            super::output::err_line(&format!("warning: {w}"));
+        }
+    };
     let angles = anatomical_angles_file(&a.bvh, &opts)?;
+    warn(&angles);
     let reference = match &a.reference {
-        Some(r) => Some(anatomical_angles_file(r, &opts)?.means()),
+        Some(r) => {
+            let x = anatomical_angles_file(r, &opts)?;
+            warn(&x);
+            Some(x.means())
+        }
         None => None,
     };
     let motion = retarget(&angles, &cfg, reference.as_deref());

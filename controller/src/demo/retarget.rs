@@ -160,6 +160,9 @@ pub struct AnatomicalAngles {
     pub tpose_dropped: bool,
     /// `values[a][f]`: angle `a` at kept frame `f`, radians.
     pub values: Vec<Vec<f64>>,
+    /// What reading the file let pass with a warning (e.g. a MOTION section one frame off its
+    /// `Frames:` header); empty for a clean file.
+    pub warnings: Vec<String>,
 }
 
 impl AnatomicalAngles {
@@ -406,14 +409,16 @@ pub fn anatomical_angles(bvh: &Bvh, file: &Path, opts: &AnatomyOptions) -> Resul
         frame_time_s: bvh.frame_time_s,
         tpose_dropped: drop,
         values,
+        warnings: Vec::new(),
     })
 }
 
-/// Read and parse a BVH file and compute its anatomical angles.
+/// Read and parse a BVH file and compute its anatomical angles. The parse is as lenient as
+/// `learn`'s (a MOTION section one frame off its header passes, recorded in `warnings`).
 pub fn anatomical_angles_file(path: &Path, opts: &AnatomyOptions) -> Result<AnatomicalAngles, RetargetError> {
     let bytes = std::fs::read(path).map_err(|error| RetargetError::Io { file: path.to_path_buf(), error })?;
-    let bvh = Bvh::parse(&String::from_utf8_lossy(&bytes), path)?;
-    anatomical_angles(&bvh, path, opts)
+    let (bvh, warnings) = Bvh::parse_lenient(&String::from_utf8_lossy(&bytes), path)?;
+    Ok(AnatomicalAngles { warnings, ..anatomical_angles(&bvh, path, opts)? })
 }
 
 /// One term of a robot joint's map: `scale · (angle − mean)`.
