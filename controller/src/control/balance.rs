@@ -51,13 +51,7 @@ impl Default for GyroConfig {
 impl GyroConfig {
     /// Range checks: `Err((key, reason))`.
     pub fn validate(&self) -> Result<(), (String, String)> {
-        let range = |k: &str, v: f64, lo: f64, hi: f64| {
-            if v.is_finite() && v >= lo && v <= hi {
-                Ok(())
-            } else {
-                Err((format!("feedback.gyro.{k}"), format!("expected {lo}..={hi}, found {v}")))
-            }
-        };
+        let range = |k: &str, v: f64, lo: f64, hi: f64| super::config::check_range("feedback.gyro", k, v, lo, hi);
         for (k, v) in [
             ("hip_roll", self.hip_roll),
             ("knee", self.knee),

@@ -83,13 +83,7 @@ impl Default for StepConfig {
 impl StepConfig {
     /// Range checks: `Err((key, reason))`.
     pub fn validate(&self) -> Result<(), (String, String)> {
-        let range = |k: &str, v: f64, lo: f64, hi: f64| {
-            if v.is_finite() && v >= lo && v <= hi {
-                Ok(())
-            } else {
-                Err((format!("feedback.step.{k}"), format!("expected {lo}..={hi}, found {v}")))
-            }
-        };
+        let range = |k: &str, v: f64, lo: f64, hi: f64| super::config::check_range("feedback.step", k, v, lo, hi);
         range("com_height_m", self.com_height_m, 0.05, 2.0)?;
         range("gain_x", self.gain_x, -5.0, 5.0)?;
         range("gain_y", self.gain_y, -5.0, 5.0)?;

@@ -121,6 +121,16 @@ pub struct JointMap {
     pub offset: f64,
 }
 
+/// A range check for the config tables' `validate`: `Err((table.key, reason))` unless `v` is
+/// finite and within `lo..=hi`.
+pub(crate) fn check_range(table: &str, k: &str, v: f64, lo: f64, hi: f64) -> Result<(), (String, String)> {
+    if v.is_finite() && v >= lo && v <= hi {
+        Ok(())
+    } else {
+        Err((format!("{table}.{k}"), format!("expected {lo}..={hi}, found {v}")))
+    }
+}
+
 fn one() -> f64 {
     1.0
 }

@@ -149,13 +149,7 @@ impl Default for OdometryConfig {
 impl OdometryConfig {
     /// Range checks: `Err((key, reason))` with the key under `odometry.`.
     pub fn validate(&self) -> Result<(), (String, String)> {
-        let range = |k: &str, v: f64, lo: f64, hi: f64| {
-            if v.is_finite() && v >= lo && v <= hi {
-                Ok(())
-            } else {
-                Err((format!("odometry.{k}"), format!("expected {lo}..={hi}, found {v}")))
-            }
-        };
+        let range = |k: &str, v: f64, lo: f64, hi: f64| super::config::check_range("odometry", k, v, lo, hi);
         range("switch_load_share", self.switch_load_share, 0.5, 1.0)?;
         range("switch_margin_m", self.switch_margin_m, 0.0, 0.05)?;
         range("velocity_window_s", self.velocity_window_s, 0.05, 10.0)?;

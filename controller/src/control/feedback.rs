@@ -138,13 +138,7 @@ impl Default for FallConfig {
 impl FeedbackConfig {
     /// Range checks: `Err((key, reason))`.
     pub fn validate(&self) -> Result<(), (String, String)> {
-        let range = |k: &str, v: f64, lo: f64, hi: f64| {
-            if v.is_finite() && v >= lo && v <= hi {
-                Ok(())
-            } else {
-                Err((format!("feedback.{k}"), format!("expected {lo}..={hi}, found {v}")))
-            }
-        };
+        let range = |k: &str, v: f64, lo: f64, hi: f64| super::config::check_range("feedback", k, v, lo, hi);
         let p = &self.phase_reset;
         range("phase_reset.gain", p.gain, 0.0, 1.0)?;
         range("phase_reset.calibrate_s", p.calibrate_s, 0.5, 60.0)?;

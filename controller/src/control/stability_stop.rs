@@ -38,13 +38,7 @@ impl Default for StopConfig {
 impl StopConfig {
     /// Range checks: `Err((key, reason))`.
     pub fn validate(&self) -> Result<(), (String, String)> {
-        let range = |k: &str, v: f64, lo: f64, hi: f64| {
-            if v.is_finite() && v >= lo && v <= hi {
-                Ok(())
-            } else {
-                Err((format!("feedback.stop.{k}"), format!("expected {lo}..={hi}, found {v}")))
-            }
-        };
+        let range = |k: &str, v: f64, lo: f64, hi: f64| super::config::check_range("feedback.stop", k, v, lo, hi);
         range("tilt_rad", self.tilt_rad, 0.01, 1.5)?;
         range("capture_m", self.capture_m, 0.001, 1.0)?;
         range("stop_s", self.stop_s, 0.0, 5.0)?;
