@@ -97,6 +97,10 @@ pub struct JointConfig {
     pub offset: f64,
     /// Standing-pose target, radians in the bus frame.
     pub stand: f64,
+    /// This servo's `Position P Gain` register (Dynamixel units; the xm430 model only) where it
+    /// differs from `servo.position_p_gain`, for studies of per-joint gains in sim (the shipped
+    /// configs set none: the OP3's servos all run 800). `None`: the `[servo]` table's.
+    pub position_p_gain: Option<f64>,
 }
 
 /// A robot: its MJCF model and the joint-name map.
@@ -180,6 +184,7 @@ struct JointFile {
     sign: Option<f64>,
     offset: Option<f64>,
     stand: Option<f64>,
+    position_p_gain: Option<f64>,
 }
 
 fn read(path: &Path) -> Result<String> {
@@ -330,7 +335,12 @@ impl RobotConfig {
             }
             let mjcf_joint = j.mjcf.unwrap_or_else(|| j.name.clone());
             let actuator = j.actuator.unwrap_or_else(|| format!("{mjcf_joint}_act"));
-            joints.push(JointConfig { name: j.name, mjcf_joint, actuator, sign, offset, stand });
+            let key = format!("joint[{i}].position_p_gain");
+            let position_p_gain = positive(path, &key, j.position_p_gain)?;
+            if position_p_gain.is_some() && servo.model == ServoModel::Flat {
+                return Err(field(path, key, "is a key of `model = \"xm430\"`; this servo is `flat`"));
+            }
+            joints.push(JointConfig { name: j.name, mjcf_joint, actuator, sign, offset, stand, position_p_gain });
         }
         Ok(Self {
             path: path.to_path_buf(),

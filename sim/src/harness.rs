@@ -39,6 +39,9 @@ pub(crate) struct Robot {
     collision_geoms: Vec<usize>,
     /// The motor of the realistic servo model (`None`: the flat model).
     pub(crate) motor: Option<MotorParams>,
+    /// Per joint (bus order), the `Position P Gain` register of the realistic model (the
+    /// motor's, or the joint's own); unused by the flat model.
+    pub(crate) p_gain: Vec<f64>,
     /// Joint angles at the start of the physics step (MJCF frame), for the realistic model.
     q: Vec<f64>,
     /// IMU noise and bias added to the readings (`None`: exact readings).
@@ -102,11 +105,11 @@ impl World {
         for (map, p) in maps.iter().zip(&cfg.robots) {
             let s = &p.robot.servo;
             let mut gains = Vec::with_capacity(map.joints.len());
-            for j in &map.joints {
+            for (j, jc) in map.joints.iter().zip(&p.robot.joints) {
                 let a = j.actuator;
                 let g = match s.model {
                     ServoModel::Xm430(m) => {
-                        let m = xm430_capped(m, s.torque_limit);
+                        let m = with_p_gain(xm430_capped(m, s.torque_limit), jc.position_p_gain);
                         [m.kp(), m.kv(), m.torque_limit_now()]
                     }
                     ServoModel::Flat => {
@@ -151,8 +154,16 @@ impl World {
                 ServoModel::Xm430(m) => Some(xm430_capped(m, p.robot.servo.torque_limit)),
                 ServoModel::Flat => None,
             };
+            let p_gain: Vec<f64> = p
+                .robot
+                .joints
+                .iter()
+                .map(|jc| jc.position_p_gain.or(motor.map(|m| m.position_p_gain)).unwrap_or(0.0))
+                .collect();
             if let Some(m) = motor {
-                servo.set_saturation_error(m.saturation_error());
+                for (i, &pg) in p_gain.iter().enumerate() {
+                    servo.set_joint_saturation_error(i, with_p_gain(m, Some(pg)).saturation_error());
+                }
             }
             let q = stand.clone();
             let root = map.root_body;
@@ -171,6 +182,7 @@ impl World {
                 placement: [p.x, p.y, p.yaw],
                 collision_geoms,
                 motor,
+                p_gain,
                 q,
                 imu_noise: None,
             });
@@ -703,6 +715,14 @@ fn geom_entities(model: &mut MjModel, robots: &[Robot], cfg: &SceneConfig) -> Ve
         }
     }
     entity
+}
+
+/// The xm430 motor `m` with its `Position P Gain` register set to `p` if given.
+pub(crate) fn with_p_gain(m: MotorParams, p: Option<f64>) -> MotorParams {
+    match p {
+        Some(p) => MotorParams { position_p_gain: p, ..m },
+        None => m,
+    }
 }
 
 /// The xm430 motor `m` with its torque limit capped at `cap` N·m if given.

@@ -463,9 +463,11 @@ impl World {
                 ..m
             };
             robot.motor = Some(m);
-            robot.servo.set_saturation_error(m.saturation_error());
-            for g in &mut robot.gains {
-                *g = [m.kp(), m.kv() * v.damping_scale, m.torque_limit_now()];
+            for (i, (g, p)) in robot.gains.iter_mut().zip(robot.p_gain.iter_mut()).enumerate() {
+                *p *= v.kp_scale;
+                let mj = MotorParams { position_p_gain: *p, ..m };
+                robot.servo.set_joint_saturation_error(i, mj.saturation_error());
+                *g = [mj.kp(), mj.kv() * v.damping_scale, mj.torque_limit_now()];
             }
         } else {
             for g in &mut robot.gains {

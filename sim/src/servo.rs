@@ -141,8 +141,8 @@ pub struct ServoChain {
     setpoint: Vec<f64>,
     /// Joint ranges `[lo, hi]`.
     range: Vec<[f64; 2]>,
-    /// PWM saturation error, rad (inf: the flat model, never saturates).
-    sat_error: f64,
+    /// PWM saturation error per joint, rad (inf: the flat model, never saturates).
+    sat_error: Vec<f64>,
     /// Actuator commands of the last physics step (the setpoint, moved to within `sat_error`
     /// of the joint angle where the PWM saturates).
     command: Vec<f64>,
@@ -181,22 +181,33 @@ impl ServoChain {
             command: init.clone(),
             setpoint: init,
             range: ranges.to_vec(),
-            sat_error: f64::INFINITY,
+            sat_error: vec![f64::INFINITY; n],
             sat_now: vec![false; n],
             sat_ticks: vec![0; n],
             ticks: 0,
         }
     }
 
-    /// Sets the position error at which the PWM duty saturates, rad (`f64::INFINITY`: never,
-    /// the flat model; see [`MotorParams::saturation_error`]).
+    /// Sets the position error at which every joint's PWM duty saturates, rad
+    /// (`f64::INFINITY`: never, the flat model; see [`MotorParams::saturation_error`]).
     pub fn set_saturation_error(&mut self, e: f64) {
-        self.sat_error = if e > 0.0 { e } else { f64::INFINITY };
+        for i in 0..self.n {
+            self.set_joint_saturation_error(i, e);
+        }
     }
 
-    /// The position error at which the PWM saturates, rad (infinite for the flat model).
-    pub fn saturation_error(&self) -> f64 {
-        self.sat_error
+    /// Sets joint `i`'s saturation error, rad (a servo with its own P gain; ignored when `i` is
+    /// out of range; a value that is not positive means never).
+    pub fn set_joint_saturation_error(&mut self, i: usize, e: f64) {
+        if let Some(s) = self.sat_error.get_mut(i) {
+            *s = if e > 0.0 { e } else { f64::INFINITY };
+        }
+    }
+
+    /// The position error at which each joint's PWM saturates, rad (infinite for the flat
+    /// model).
+    pub fn saturation_errors(&self) -> &[f64] {
+        &self.sat_error
     }
 
     /// Changes the bus latency to `latency_ticks` control ticks, every stage holding the present
@@ -289,22 +300,17 @@ impl ServoChain {
             }
             *s += d.clamp(-m, m);
         }
-        let e = self.sat_error;
-        if e.is_finite() {
-            for (i, ((c, &s), sat)) in
-                self.command.iter_mut().zip(&self.setpoint).zip(self.sat_now.iter_mut()).enumerate()
-            {
-                let qi = q.get(i).copied().unwrap_or(s);
-                let err = s - qi;
-                if err.abs() >= e {
-                    *sat = true;
-                    *c = qi + err.clamp(-e, e);
-                } else {
-                    *c = s;
-                }
+        for (i, (((c, &s), sat), &e)) in
+            self.command.iter_mut().zip(&self.setpoint).zip(self.sat_now.iter_mut()).zip(&self.sat_error).enumerate()
+        {
+            let qi = q.get(i).copied().unwrap_or(s);
+            let err = s - qi;
+            if err.abs() >= e {
+                *sat = true;
+                *c = qi + err.clamp(-e, e);
+            } else {
+                *c = s;
             }
-        } else {
-            self.command.copy_from_slice(&self.setpoint);
         }
         &self.command
     }
@@ -418,6 +424,22 @@ mod tests {
         s.end_tick();
         assert_eq!(s.saturated_ticks(), &[1]);
         assert_eq!(s.counted_ticks(), 2);
+    }
+
+    #[test]
+    fn each_joint_saturates_at_its_own_error() {
+        let mut s = ServoChain::new(&[[-3.0, 3.0], [-3.0, 3.0]], &[0.0, 0.0], 0, None, 0.002);
+        s.set_saturation_error(0.2);
+        s.set_joint_saturation_error(1, 0.1);
+        assert_eq!(s.saturation_errors(), &[0.2, 0.1]);
+        s.write(0, 0.15);
+        s.write(1, 0.15);
+        s.begin_tick();
+        let c = s.step(&[0.0, 0.0]).to_vec();
+        assert_eq!(c[0], 0.15, "within joint 0's band");
+        assert!((c[1] - 0.1).abs() < 1e-12, "joint 1 saturates at 0.1 rad, got {}", c[1]);
+        s.end_tick();
+        assert_eq!(s.saturated_ticks(), &[0, 1]);
     }
 
     #[test]

@@ -242,3 +242,27 @@ fn sim_json_reports_the_servo_saturation_per_joint_group() {
     let out = String::from_utf8_lossy(&text.stdout);
     assert!(out.contains("servo_saturation (flat, share of ticks) ankles "), "{out}");
 }
+
+#[test]
+fn a_joint_with_its_own_p_gain_gets_its_own_gain_and_the_variation_scales_it() {
+    let (_d, p) = with_servo(&xm430_block());
+    let text = std::fs::read_to_string(&p).unwrap();
+    let knee = "actuator = \"r_knee_act\"";
+    std::fs::write(&p, text.replace(knee, &format!("{knee}\nposition_p_gain = 1600"))).unwrap();
+    let robot = RobotConfig::load(&p).unwrap();
+    let mut w = World::single(robot).unwrap();
+    let (k, h) = (joint(&w, "r_knee"), joint(&w, "r_hip_pitch"));
+    let g = w.servo_gains(0).unwrap().to_vec();
+    // P 1600 doubles the 17.5 N·m/rad of P 800; the back-EMF slope and torque limit stay.
+    assert!((g[k][0] - 35.0).abs() < 0.02 && (g[h][0] - 17.5).abs() < 0.01, "{g:?}");
+    assert_eq!((g[k][1], g[k][2]), (g[h][1], g[h][2]));
+    w.apply_variation(0, &Variation { kp_scale: 0.5, ..Variation::default() }).unwrap();
+    let g = w.servo_gains(0).unwrap();
+    assert!((g[k][0] - 17.5).abs() < 0.01 && (g[h][0] - 8.75).abs() < 0.01, "{g:?}");
+    // The flat model has no P gain register.
+    let (_d, p) = with_servo("[servo]\nmodel = \"flat\"\n");
+    let text = std::fs::read_to_string(&p).unwrap();
+    std::fs::write(&p, text.replace(knee, &format!("{knee}\nposition_p_gain = 1600"))).unwrap();
+    let e = RobotConfig::load(&p).unwrap_err().to_string();
+    assert!(e.contains("joint[12].position_p_gain") && e.contains("flat"), "{e}");
+}
