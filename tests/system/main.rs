@@ -33,5 +33,6 @@ mod sim_sweep;
 mod sim_view;
 mod sim_walk_metrics;
 mod status_line;
+mod tune;
 mod twin;
 mod walk;
