@@ -55,6 +55,7 @@ import subprocess
 import sys
 import tempfile
 import time
+import warnings
 import tomllib
 from pathlib import Path
 
@@ -187,7 +188,7 @@ def absolutize(text, base):
     """Make the relative file paths of a config (model, cpg, scene, robot, config, mjcf) absolute."""
     def fix(m):
         p = m.group(3)
-        if os.path.isabs(p):
+        if os.path.isabs(p) or not ("/" in p or re.search(r"\.(toml|xml|csv|json)$", p)):
             return m.group(0)
         return f'{m.group(1)}{m.group(2)}"{(base / p).resolve()}"'
     return re.sub(r'^(\s*)((?:' + "|".join(PATH_KEYS) + r')\s*=\s*)"([^"]+)"', fix, text, flags=re.M)
@@ -285,10 +286,20 @@ def direction_of(params):
     return "forward", 1.0
 
 
+class SetupError(Exception):
+    """A run failed for a reason that is not the trial's values (a config, the binary): ends the study."""
+
+
+class BadValues(Exception):
+    """The trial's values gave no usable gait (no IK solution, diverging oscillators, unstable physics)."""
+
+
 def run_json(cmd, what):
-    r = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT)
+    r = subprocess.run([str(c) for c in cmd], capture_output=True, text=True, cwd=ROOT)
+    if r.returncode in (7, 8):  # oscillators diverged / the simulation became unstable
+        raise BadValues(f"{what}: exit {r.returncode}: {r.stderr.strip()[-300:]}")
     if r.returncode not in (0, 4):  # 4: a robot fell, a result
-        raise RuntimeError(f"{what} failed (exit {r.returncode}): {' '.join(map(str, cmd))}: {r.stderr.strip()[-600:]}")
+        raise SetupError(f"{what} failed (exit {r.returncode}): {' '.join(map(str, cmd))}: {r.stderr.strip()[-600:]}")
     return json.loads(r.stdout)
 
 
@@ -366,7 +377,7 @@ def make_model(a, gait, model, demos):
     env = dict(os.environ, GAIT=str(gait), MODEL=str(model), DEMOS=str(demos), SYNERGAIT_BIN=str(a.binary))
     r = subprocess.run(["bash", str(MAKE_MODEL)], capture_output=True, text=True, env=env, cwd=ROOT)
     if r.returncode != 0:
-        raise RuntimeError(f"scripts/make-walk-model.sh failed: {r.stderr.strip()[-600:]}")
+        raise BadValues(f"scripts/make-walk-model.sh failed: {r.stderr.strip()[-600:]}")
 
 
 def objective_fn(a, space, gait_text, styles):
@@ -382,17 +393,17 @@ def objective_fn(a, space, gait_text, styles):
             gait = tmp / "gait.toml"
             gait.write_text(set_keys(gait_text, "walk", values, a.gait))
             model = tmp / "model.toml"
-            try:
-                make_model(a, gait, model, tmp / "demos")
-            except RuntimeError as e:  # e.g. no IK solution for these values: the worst score
-                trial.set_user_attr("error", str(e)[-300:])
-                return [-1.0] * len(styles) if len(styles) > 1 else -1.0
             setup = Setup(a, tmp)
             scores = []
-            for style, (direction, sign) in styles.items():
-                s, info = score_style(a, setup, model, style, direction, sign)
-                trial.set_user_attr(style, info)
-                scores.append(s)
+            try:
+                make_model(a, gait, model, tmp / "demos")
+                for style, (direction, sign) in styles.items():
+                    s, info = score_style(a, setup, model, style, direction, sign)
+                    trial.set_user_attr(style, info)
+                    scores.append(s)
+            except BadValues as e:  # the worst score, below any gait that merely falls
+                trial.set_user_attr("error", str(e)[-300:])
+                scores = [-1.0] * len(styles)
         return scores if len(scores) > 1 else scores[0]
 
     return objective
@@ -418,11 +429,11 @@ def storage_of(optuna, url):
 
 
 def open_study(optuna, a, n_objectives, sampler=None, create=True):
-    storage = storage_of(optuna, a.storage)
     directions = ["maximize"] * n_objectives
     last = None
     for attempt in range(5):  # workers starting together race on creating the tables
         try:
+            storage = storage_of(optuna, a.storage)
             if create:
                 return optuna.create_study(study_name=a.study, storage=storage, sampler=sampler,
                                            directions=directions, load_if_exists=True)
@@ -521,6 +532,7 @@ def apply(study, a):
 def parse():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--trials", type=int, default=30, help="trials per worker (default 30)")
+    ap.add_argument("--timeout", type=float, help="stop a worker after this many seconds (with --trials 0: only this)")
     ap.add_argument("--workers", type=int, default=1, help="local worker processes (default 1)")
     ap.add_argument("--storage", default=f"sqlite:///{ROOT / 'out' / 'tune.db'}",
                     help="Optuna storage URL (RDB URL or journal:PATH; default sqlite:///out/tune.db)")
@@ -539,6 +551,8 @@ def parse():
     ap.add_argument("--eval-duration", type=float, default=20.0, help="seconds per run (default 20)")
     ap.add_argument("--eval-seed", type=int, default=1, help="first seed of the randomised trials (default 1)")
     ap.add_argument("--threads", type=int, default=1, help="sweep threads per worker (default 1)")
+    ap.add_argument("--baseline", action=argparse.BooleanOptionalAction, default=True,
+                    help="a new study's first trial is the gait file's own values (default on)")
     ap.add_argument("--fall-power", type=float, default=4.0)
     ap.add_argument("--knee-max", type=float, default=0.05, help="knee saturation without penalty (share)")
     ap.add_argument("--knee-weight", type=float, default=2.0)
@@ -556,6 +570,8 @@ def parse():
             die(f"--{name.replace('_', '-')} {getattr(a, name)}: must be at least {0 if name == 'trials' else 1}")
     if not a.eval_duration > 4.0:
         die(f"--eval-duration {a.eval_duration}: must be above 4 s (the start-up ramp and gait fade)")
+    if a.trials == 0 and a.timeout is None:
+        die("--trials 0 needs --timeout SECONDS")
     a.gait = str(Path(a.gait).resolve())
     a.config = str(Path(a.config).resolve())
     a.binary_given = a.binary is not None
@@ -569,6 +585,7 @@ def main():
     import optuna
 
     optuna.logging.set_verbosity(optuna.logging.WARNING)
+    warnings.filterwarnings("ignore", category=optuna.exceptions.ExperimentalWarning)
     gait = Path(a.gait)
     if not gait.is_file():
         die(f"--gait {a.gait}: no such file")
@@ -617,6 +634,9 @@ def main():
     else:
         sampler = optuna.samplers.NSGAIISampler(seed=a.seed)
     study = open_study(optuna, a, len(names), sampler)
+    start = {k: float(walk[k]) for k in space}
+    if a.baseline and not study.trials and all(space[k][0] <= v <= space[k][1] for k, v in start.items()):
+        study.enqueue_trial(start)  # the gait file's own values first: the score to beat
     study.set_user_attr("styles", {s: d for s, (d, _) in styles.items()})
     note(f"study {a.study} on {a.storage}: {len(study.trials)} trials so far; running {a.trials} "
          f"(styles {', '.join(f'{s}: {d}' for s, (d, _) in styles.items())}, servo {a.servo or 'as configured'})")
@@ -625,7 +645,11 @@ def main():
         vals = "failed" if t.values is None else ", ".join(f"{v:.4f}" for v in t.values)
         note(f"trial {t.number}: {vals}")
 
-    study.optimize(objective_fn(a, space, gait_text, styles), n_trials=a.trials, callbacks=[progress])
+    try:
+        study.optimize(objective_fn(a, space, gait_text, styles), n_trials=a.trials or None,
+                       timeout=a.timeout, callbacks=[progress])
+    except SetupError as e:
+        die(str(e))
 
 
 if __name__ == "__main__":

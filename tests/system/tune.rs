@@ -13,11 +13,7 @@ use synergait_system_tests::{root, BIN};
 /// `python3 scripts/tune.py ARGS` on the binary under test, a tiny budget per trial.
 fn tune(args: &[&str]) -> Command {
     let mut c = Command::new("python3");
-    c.arg(root().join("scripts/tune.py"))
-        .args(args)
-        .arg("--binary")
-        .arg(BIN.path())
-        .current_dir(root());
+    c.arg(root().join("scripts/tune.py")).arg("--binary").arg(BIN.path()).args(args).current_dir(root());
     c
 }
 
@@ -103,7 +99,7 @@ fn two_workers_share_one_study_and_apply_edits_only_the_walk_table() {
     let new: Vec<&str> = text.lines().collect();
     assert_eq!(old.len(), new.len());
     let mut in_walk = false;
-    let mut changed = 0;
+    let (mut changed, mut expected) = (0, 0);
     for (a, b) in old.iter().zip(&new) {
         if a.starts_with('[') {
             in_walk = *a == "[walk]";
@@ -113,11 +109,13 @@ fn two_workers_share_one_study_and_apply_edits_only_the_walk_table() {
             assert_eq!(a.split_once('#').map(|x| x.1), b.split_once('#').map(|x| x.1), "{a} → {b}");
             assert!(b.starts_with(&format!("{key} = ")), "{b}");
             changed += usize::from(a != b);
+            let was: f64 = a.split('=').nth(1).unwrap().split('#').next().unwrap().trim().parse().unwrap();
+            expected += usize::from((was - params[key].as_f64().unwrap()).abs() > 1e-9);
         } else {
             assert_eq!(a, b);
         }
     }
-    assert!(changed >= 1, "no [walk] value changed");
+    assert_eq!(changed, expected, "the [walk] lines whose value the best trial changed");
     let styles = doc["style"].as_array().unwrap().len();
     // The regenerated model loads and has every style of the gait file.
     let m = SynergyModel::load(&model).unwrap();
