@@ -5,6 +5,7 @@
         [--study NAME] [--sampler tpe|nsga2] [--styles straight[,left,…]] [--servo xm430|flat]
         [--space FILE] [--eval-trials 10] [--eval-duration 20] [--gait config/gaits/op3-walk.toml]
     python3 scripts/tune.py --show [--top 5] [--json]          # the best trials of the study
+    python3 scripts/tune.py --evaluate [--trial N] [--servo …] [--eval-trials 20 --eval-duration 60]
     python3 scripts/tune.py --apply [--trial N] [--gait FILE] [--model-out FILE]
 
 Per trial: the sampled `[walk]` values are written into a copy of the gait file in a temporary
@@ -34,6 +35,8 @@ names the same storage and --study tunes the same study (load_if_exists), on one
 robot config with the xm430 `[servo]` block active (and its scene and control config) is written
 into the temporary folder; --servo flat the flat model; without --servo the robot config as it is.
 
+--evaluate scores the best trial (or --trial N; trial 0 of a new study is the gait file's own
+values) again, e.g. on a longer suite or on the other servo model, without changing any file.
 --apply writes the best trial's values into the gait file's `[walk]` table (only those values:
 comments, layout and the other tables stay as they are) and regenerates the model with
 scripts/make-walk-model.sh (default --model-out config/models/op3-walk.toml for the shipped gait
@@ -294,9 +297,11 @@ class BadValues(Exception):
     """The trial's values gave no usable gait (no IK solution, diverging oscillators, unstable physics)."""
 
 
-def run_json(cmd, what):
+def run_json(cmd, what, model):
     r = subprocess.run([str(c) for c in cmd], capture_output=True, text=True, cwd=ROOT)
-    if r.returncode in (7, 8):  # oscillators diverged / the simulation became unstable
+    # 7, 8: oscillators diverged / the simulation became unstable; an error naming the trial's
+    # model: the learned model is out of range (e.g. weights beyond the loader's bound)
+    if r.returncode in (7, 8) or (r.returncode == 1 and str(model) in r.stderr):
         raise BadValues(f"{what}: exit {r.returncode}: {r.stderr.strip()[-300:]}")
     if r.returncode not in (0, 4):  # 4: a robot fell, a result
         raise SetupError(f"{what} failed (exit {r.returncode}): {' '.join(map(str, cmd))}: {r.stderr.strip()[-600:]}")
@@ -347,9 +352,9 @@ def score_style(a, setup, model, style, direction, sign):
     d = a.eval_duration
     sweep = run_json([a.binary, "sweep", "--config", cfg, "--model", model, "--randomize", "--trials",
                       str(a.eval_trials), "--push-trials", "0", "--duration", str(d), "--threads",
-                      str(a.threads), "--seed", str(a.eval_seed), "--json"], f"sweep ({style})")
+                      str(a.threads), "--seed", str(a.eval_seed), "--json"], f"sweep ({style})", model)
     sim = run_json([a.binary, "sim", "--config", cfg, "--model", model, "--duration", str(d), "--json"],
-                   f"sim ({style})")
+                   f"sim ({style})", model)
     window = max(d - 4.0, 1e-3)  # the speed window: after the 2 s ramp and 2 s gait fade
 
     def speed(r):
@@ -503,6 +508,35 @@ def show(study, a):
                       f"{100 * info['knee_saturation']:.1f} % ({info['servo']})")
 
 
+def evaluate(study, a, gait_text, styles):
+    """Score one trial's values again (e.g. on a longer suite, or another --servo) and print it."""
+    t = best_trial(study, a.trial)
+    with tempfile.TemporaryDirectory(prefix="synergait-tune-") as tmp:
+        tmp = Path(tmp)
+        gait = tmp / "gait.toml"
+        gait.write_text(set_keys(gait_text, "walk", walk_values(t), a.gait))
+        model = tmp / "model.toml"
+        try:
+            make_model(a, gait, model, tmp / "demos")
+            setup = Setup(a, tmp)
+            out = {s: score_style(a, setup, model, s, d, sign) for s, (d, sign) in styles.items()}
+        except (BadValues, SetupError) as e:
+            die(str(e))
+    if a.json:
+        print(json.dumps({"trial": t.number, "params": t.params, "servo": a.servo,
+                          "styles": {s: {"score": sc, **info} for s, (sc, info) in out.items()}}, indent=1))
+        return
+    print(f"trial {t.number} ({a.eval_trials} randomised runs of {a.eval_duration:g} s + the nominal run, "
+          f"servo {a.servo or 'as configured'}):")
+    print("  " + ", ".join(f"{k} = {format_value(float(v))}" for k, v in t.params.items()))
+    for style, (sc, info) in out.items():
+        unit = "deg/s" if info["direction"] == "yaw" else "m/s"
+        print(f"  {style}: score {sc:.4f}; {info['direction']} {info['speed']:.4f} {unit} (nominal run "
+              f"{info['nominal_speed']:.4f}{', fell' if info['nominal_fell'] else ''}), walked "
+              f"{round(info['walked'] * info['runs'])}/{info['runs']}, knee saturation "
+              f"{100 * info['knee_saturation']:.1f} % ({info['servo']})")
+
+
 def apply(study, a):
     t = best_trial(study, a.trial)
     gait = Path(a.gait)
@@ -559,6 +593,8 @@ def parse():
     ap.add_argument("--show", action="store_true", help="print the best trials")
     ap.add_argument("--top", type=int, default=5)
     ap.add_argument("--json", action="store_true", help="--show: one JSON object with every trial")
+    ap.add_argument("--evaluate", action="store_true",
+                    help="score the best trial (or --trial N) again on this suite and --servo, and print it")
     ap.add_argument("--apply", action="store_true", help="write the best values into the gait file")
     ap.add_argument("--trial", type=int, help="--apply: this trial instead of the best")
     ap.add_argument("--model-out", help="--apply: the regenerated model (default config/models/op3-walk.toml)")
@@ -608,10 +644,12 @@ def main():
     if a.study is None:
         a.study = f"{gait.stem}-{'+'.join(names)}-{a.servo or 'config'}"
 
-    if a.show or a.apply:
+    if a.show or a.apply or a.evaluate:
         study = open_study(optuna, a, len(names), create=False)
         if a.show:
             show(study, a)
+        if a.evaluate:
+            evaluate(study, a, gait_text, styles)
         if a.apply:
             apply(study, a)
         return
@@ -638,7 +676,8 @@ def main():
     if a.baseline and not study.trials and all(space[k][0] <= v <= space[k][1] for k, v in start.items()):
         study.enqueue_trial(start)  # the gait file's own values first: the score to beat
     study.set_user_attr("styles", {s: d for s, (d, _) in styles.items()})
-    note(f"study {a.study} on {a.storage}: {len(study.trials)} trials so far; running {a.trials} "
+    budget = " and ".join(x for x in (f"{a.trials} trials" if a.trials else "", f"{a.timeout:g} s" if a.timeout else "") if x)
+    note(f"study {a.study} on {a.storage}: {len(study.trials)} trials so far; running {budget} "
          f"(styles {', '.join(f'{s}: {d}' for s, (d, _) in styles.items())}, servo {a.servo or 'as configured'})")
 
     def progress(study, t):

@@ -27,10 +27,7 @@ const TINY: [&str; 8] = ["--trials", "2", "--eval-trials", "2", "--eval-duration
 
 fn show(storage: &str, study: &str, gait: &Path) -> serde_json::Value {
     let out = check(
-        &tune(&["--show", "--json", "--storage", storage, "--study", study, "--gait"])
-            .arg(gait)
-            .output()
-            .unwrap(),
+        &tune(&["--show", "--json", "--storage", storage, "--study", study, "--gait"]).arg(gait).output().unwrap(),
         "--show",
     );
     serde_json::from_str(&out).unwrap()
@@ -155,10 +152,7 @@ fn a_journal_storage_works_and_a_bad_space_is_named() {
     .enumerate()
     {
         let file = space(dir.path(), &format!("bad-{k}"), body);
-        let o = tune(&["--storage", &storage, "--study", "j", "--trials", "1", "--space"])
-            .arg(&file)
-            .output()
-            .unwrap();
+        let o = tune(&["--storage", &storage, "--study", "j", "--trials", "1", "--space"]).arg(&file).output().unwrap();
         let e = String::from_utf8_lossy(&o.stderr);
         assert!(!o.status.success(), "{body}");
         assert!(e.contains(&file.display().to_string()) && e.contains(what), "{body}: {e}");
