@@ -1,18 +1,24 @@
 //! Push recovery on short runs (the full suite is `scripts/push-suite.py`, see the README): the
-//! step adjustment and stability stop (opt-in in `[feedback]`) survive backward pushes the open-loop gait falls
-//! over, the stop pauses and resumes the gait, and neither fires on an unpushed walk.
+//! shipped feedback (step adjustment, gyro balance, stability stop) survives pushes the open-loop
+//! gait falls over, forward at 1.5 N·s and backward at 1.0 N·s, on both OP3 models; the stop
+//! pauses and resumes the gait after a sideways push and never fires on an unpushed walk.
 
 use synergait::control::RunSummary;
 use synergait::scenario::{Perturbations, PushSpec, Scenario};
-use synergait_system_tests::{root, simulate};
+use synergait_system_tests::{root, shared, simulate};
 
-/// `config/control/default.toml` with `edits` applied, paths made absolute, in a temp file.
-fn config(edits: &[(&str, &str)]) -> tempfile::NamedTempFile {
+/// The feedback parts that ship on.
+const SHIPPED: [&str; 3] = ["feedback.step", "feedback.gyro", "feedback.stop"];
+
+/// `config/control/<name>` with the `enabled` key of each table in `off` set to false, paths
+/// made absolute, in a temp file.
+fn config(name: &str, off: &[&str]) -> tempfile::NamedTempFile {
     let dir = root().join("config/control");
-    let mut text = std::fs::read_to_string(dir.join("default.toml")).unwrap();
-    for (from, to) in edits {
-        assert!(text.contains(from), "{from}");
-        text = text.replacen(from, to, 1);
+    let mut text = std::fs::read_to_string(dir.join(name)).unwrap();
+    for table in off {
+        let at = text.find(&format!("[{table}]")).unwrap_or_else(|| panic!("{name}: no [{table}]"));
+        let key = at + text[at..].find("\nenabled = true").unwrap_or_else(|| panic!("{name}: [{table}] is not on"));
+        text.replace_range(key..key + "\nenabled = true".len(), "\nenabled = false");
     }
     text = text.replace("\"../", &format!("\"{}/../", dir.display()));
     let mut f = tempfile::Builder::new().suffix(".toml").tempfile().unwrap();
@@ -20,7 +26,8 @@ fn config(edits: &[(&str, &str)]) -> tempfile::NamedTempFile {
     f
 }
 
-/// Seed `seed`'s 16 s walk with a push of `ns` N·s toward `dir` at 10 + 0.07·seed s.
+/// Seed `seed`'s 16 s walk with a push of `ns` N·s toward `dir` at 10 + 0.07·seed s (the push
+/// suite's protocol).
 fn pushed(cfg: &std::path::Path, seed: u64, ns: f64, dir: &str) -> RunSummary {
     let at = 10.0 + 0.07 * seed as f64;
     simulate(&Scenario {
@@ -33,29 +40,45 @@ fn pushed(cfg: &std::path::Path, seed: u64, ns: f64, dir: &str) -> RunSummary {
     .unwrap()
 }
 
-/// The step adjustment and the stability stop switched on (both ship off, opt-in).
-const ON: [(&str, &str); 2] = [
-    ("[feedback.step]          # step adjustment: the capture point's error moves the swing foot\nenabled = false", "[feedback.step]\nenabled = true"),
-    ("[feedback.stop]          # stability stop: pause the gait and stand when the torso tips, then resume\nenabled = false", "[feedback.stop]\nenabled = true"),
-];
+/// Every seed survives `ns` toward `dir` with the shipped feedback; with it off, at least
+/// `min_falls_off` of them fall.
+fn survives_and_falls_without(name: &str, seeds: std::ops::RangeInclusive<u64>, ns: f64, dir: &str, min_falls_off: usize) {
+    let on = config(name, &[]);
+    let off = config(name, &SHIPPED);
+    let mut fell_off = 0;
+    for seed in seeds.clone() {
+        let s = pushed(on.path(), seed, ns, dir);
+        assert!(s.robots[0].fall_tick.is_none(), "{name} seed {seed}: fell after {ns} N·s toward {dir}\n{s}");
+        fell_off += usize::from(pushed(off.path(), seed, ns, dir).robots[0].fall_tick.is_some());
+    }
+    assert!(
+        fell_off >= min_falls_off,
+        "{name}: open loop {ns} N·s toward {dir} should topple the gait (fell {fell_off} of {:?})",
+        seeds
+    );
+}
 
 #[test]
-fn backward_pushes_are_survived_with_step_adjustment_and_stop_and_not_without() {
-    let on = config(&ON);
-    let off = config(&[]);
-    let mut fell_off = 0;
-    for seed in 1..=4 {
-        let s = pushed(on.path(), seed, 1.0, "-1,0");
-        assert!(s.robots[0].fall_tick.is_none(), "seed {seed}: fell with step adjustment and stop\n{s}");
-        let o = pushed(off.path(), seed, 1.0, "-1,0");
-        fell_off += usize::from(o.robots[0].fall_tick.is_some());
+fn forward_pushes_of_1_5_ns_are_survived_with_the_feedback_and_not_without() {
+    survives_and_falls_without("default.toml", 1..=3, 1.5, "1,0", 3);
+}
+
+#[test]
+fn backward_pushes_of_1_0_ns_are_survived_with_the_feedback_and_not_without() {
+    survives_and_falls_without("default.toml", 1..=4, 1.0, "-1,0", 3);
+}
+
+#[test]
+fn the_menagerie_op3_survives_forward_pushes_of_1_5_ns_with_the_feedback_and_not_without() {
+    if shared("data/robots/robotis_op3/scene_lite.xml", "the_menagerie_op3_survives_forward_pushes").is_none() {
+        return;
     }
-    assert!(fell_off >= 3, "open loop the backward push topples the gait (fell {fell_off} of 4)");
+    survives_and_falls_without("menagerie.toml", 3..=4, 1.5, "1,0", 2);
 }
 
 #[test]
 fn the_stability_stop_pauses_and_resumes_the_gait() {
-    let cfg = config(&ON);
+    let cfg = config("default.toml", &[]);
     // Sideways pushes of 1.0 N·s tip the torso beyond the stop's bound.
     let mut stopped = 0;
     for seed in 1..=3 {

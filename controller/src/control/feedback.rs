@@ -246,11 +246,10 @@ impl Feedback {
     /// tick before the targets are commanded.
     pub fn observe(&mut self, t: f64, dt: f64, phase: f64, imu: Option<&ImuReading>, armed: bool) -> f64 {
         let Some(e) = self.torso.update(imu, phase, dt, self.stop.active()) else {
-            return self.stop.update(t, dt, 0.0, 0.0, armed);
+            return self.stop.update(t, dt, [0.0; 2], 0.0, armed);
         };
         let cp = self.cfg.step.capture_point(&e);
-        let tilt = e.pitch.abs().max(e.roll.abs());
-        self.stop.update(t, dt, tilt, cp[0].abs().max(cp[1].abs()), armed)
+        self.stop.update(t, dt, [e.pitch, e.roll], cp[0].abs().max(cp[1].abs()), armed)
     }
 
     /// Step adjustment's phase advance for robot `r` over the control period `dt`, s.

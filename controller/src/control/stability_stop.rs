@@ -1,5 +1,6 @@
 //! The stability stop (`[feedback.stop]`): when the torso tilts further than `tilt_rad` beyond
-//! the gait's nominal, or the capture point moves further than `capture_m` (see
+//! the gait's nominal (sideways or backwards; forwards the bound is `forward_tilt_rad`, since a
+//! robot walking forwards catches a forward push by stepping on, and standing would not), or the capture point moves further than `capture_m` (see
 //! [`super::capture_point`]), the gait pauses: its weight against the standing pose falls to 0
 //! over `stop_s`, the robot stands until the error has stayed under both bounds for `hold_s`,
 //! then the gait comes back over `resume_s` (smoothstep; the restart's own transient does not
@@ -17,8 +18,10 @@ use super::smoothstep;
 pub struct StopConfig {
     /// On/off.
     pub enabled: bool,
-    /// Tilt beyond the nominal (pitch or roll) that stops the gait, rad.
+    /// Tilt beyond the nominal (roll either way, or pitch backwards) that stops the gait, rad.
     pub tilt_rad: f64,
+    /// Forward pitch beyond the nominal that stops the gait, rad.
+    pub forward_tilt_rad: f64,
     /// Capture-point error (either axis) that stops the gait, m.
     pub capture_m: f64,
     /// Time for the gait to fade out, s.
@@ -31,7 +34,7 @@ pub struct StopConfig {
 
 impl Default for StopConfig {
     fn default() -> Self {
-        Self { enabled: false, tilt_rad: 0.25, capture_m: 0.08, stop_s: 0.1, hold_s: 0.5, resume_s: 1.0 }
+        Self { enabled: false, tilt_rad: 0.25, forward_tilt_rad: 0.25, capture_m: 0.08, stop_s: 0.1, hold_s: 0.5, resume_s: 1.0 }
     }
 }
 
@@ -40,6 +43,7 @@ impl StopConfig {
     pub fn validate(&self) -> Result<(), (String, String)> {
         let range = |k: &str, v: f64, lo: f64, hi: f64| super::config::check_range("feedback.stop", k, v, lo, hi);
         range("tilt_rad", self.tilt_rad, 0.01, 1.5)?;
+        range("forward_tilt_rad", self.forward_tilt_rad, 0.01, 1.5)?;
         range("capture_m", self.capture_m, 0.001, 1.0)?;
         range("stop_s", self.stop_s, 0.0, 5.0)?;
         range("hold_s", self.hold_s, 0.0, 30.0)?;
@@ -91,15 +95,20 @@ impl StabilityStop {
         Self { cfg: *cfg, state: State::Walking, scale: 1.0, report: StopReport::default() }
     }
 
-    /// Updates at loop time `t` (s, control period `dt`) with the tilt error beyond the nominal
-    /// (rad, the larger of pitch and roll) and the capture-point error (m, the larger axis);
-    /// `armed` false (before the gait runs) never stops. Returns the gait's weight, 0..1.
-    pub fn update(&mut self, t: f64, dt: f64, tilt: f64, capture: f64, armed: bool) -> f64 {
+    /// Updates at loop time `t` (s, control period `dt`) with the torso's tilt error beyond the
+    /// nominal, `[pitch, roll]` (rad, + = forward / to the right), and the capture-point error
+    /// (m, the larger axis); `armed` false (before the gait runs) never stops. Returns the gait's
+    /// weight, 0..1.
+    pub fn update(&mut self, t: f64, dt: f64, tilt: [f64; 2], capture: f64, armed: bool) -> f64 {
         let q = self.cfg;
         if !q.enabled {
             return 1.0;
         }
-        let over = tilt.abs() > q.tilt_rad || capture.abs() > q.capture_m;
+        let [pitch, roll] = tilt;
+        let over = roll.abs() > q.tilt_rad
+            || -pitch > q.tilt_rad
+            || pitch > q.forward_tilt_rad
+            || capture.abs() > q.capture_m;
         self.state = match self.state {
             State::Walking if over && armed => {
                 self.report.count += 1;
@@ -170,7 +179,7 @@ mod tests {
         let mut step = |s: &mut StabilityStop, tilt: f64, n: usize| {
             for _ in 0..n {
                 t += dt;
-                s.update(t, dt, tilt, 0.0, true);
+                s.update(t, dt, [-tilt, 0.0], 0.0, true);
             }
             s.scale()
         };
@@ -191,11 +200,24 @@ mod tests {
     fn a_capture_point_error_stops_only_when_armed_and_on() {
         let cfg = StopConfig { enabled: true, capture_m: 0.05, ..Default::default() };
         let mut s = StabilityStop::new(&cfg);
-        assert_eq!(s.update(0.0, 0.01, 0.0, 0.1, false), 1.0, "not armed");
-        assert!(s.update(0.01, 0.01, 0.0, 0.1, true) < 1.0, "armed");
+        assert_eq!(s.update(0.0, 0.01, [0.0; 2], 0.1, false), 1.0, "not armed");
+        assert!(s.update(0.01, 0.01, [0.0; 2], 0.1, true) < 1.0, "armed");
         let mut off = StabilityStop::new(&StopConfig::default());
-        assert_eq!(off.update(0.0, 0.01, 1.0, 1.0, true), 1.0);
+        assert_eq!(off.update(0.0, 0.01, [1.0; 2], 1.0, true), 1.0);
         assert_eq!(off.report().count, 0);
+    }
+
+    #[test]
+    fn forward_tilts_have_their_own_bound() {
+        let cfg = StopConfig { enabled: true, tilt_rad: 0.1, forward_tilt_rad: 0.5, ..Default::default() };
+        let mut s = StabilityStop::new(&cfg);
+        assert_eq!(s.update(0.0, 0.01, [0.3, 0.0], 0.0, true), 1.0, "0.3 rad forward: under its bound");
+        assert!(!s.active());
+        assert!(s.update(0.01, 0.01, [0.0, -0.15], 0.0, true) < 1.0, "0.15 rad of roll to the left: stopped");
+        let mut b = StabilityStop::new(&cfg);
+        assert!(b.update(0.0, 0.01, [-0.15, 0.0], 0.0, true) < 1.0, "0.15 rad backwards: stopped");
+        let mut f = StabilityStop::new(&cfg);
+        assert!(f.update(0.0, 0.01, [0.6, 0.0], 0.0, true) < 1.0, "0.6 rad forward: stopped");
     }
 
     #[test]
