@@ -3,7 +3,7 @@
 with optional `[feedback]` overrides.
 
     python3 scripts/push-suite.py [--config config/control/default.toml] [--ns 1.5]
-        [--dirs left,right,forward,backward] [--seeds 10] [--set feedback.balance.enabled=true ...]
+        [--dirs left,right,forward,backward] [--seeds 10] [--set feedback.step.enabled=false ...]
         [--json]
 
 Each trial: seed k (initial oscillator phase), push of --ns N·s over 0.1 s at 10 + 0.07·k s (so

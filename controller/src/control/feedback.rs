@@ -1,5 +1,6 @@
 //! Sensory feedback on the gait (`[feedback]` of the control config; each part switchable,
-//! gains in config, all off by default):
+//! gains in config; off unless the config switches it on, and the shipped configs switch on the
+//! gyro balance, the step adjustment and the stability stop):
 //!
 //! - **Phase resetting** (`[feedback.phase_reset]`): entrainment of the oscillators by foot
 //!   contact. During a calibration window after the gait has faded in, the oscillator phase at
