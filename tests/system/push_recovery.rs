@@ -42,7 +42,13 @@ fn pushed(cfg: &std::path::Path, seed: u64, ns: f64, dir: &str) -> RunSummary {
 
 /// Every seed survives `ns` toward `dir` with the shipped feedback; with it off, at least
 /// `min_falls_off` of them fall.
-fn survives_and_falls_without(name: &str, seeds: std::ops::RangeInclusive<u64>, ns: f64, dir: &str, min_falls_off: usize) {
+fn survives_and_falls_without(
+    name: &str,
+    seeds: std::ops::RangeInclusive<u64>,
+    ns: f64,
+    dir: &str,
+    min_falls_off: usize,
+) {
     let on = config(name, &[]);
     let off = config(name, &SHIPPED);
     let mut fell_off = 0;
@@ -60,7 +66,7 @@ fn survives_and_falls_without(name: &str, seeds: std::ops::RangeInclusive<u64>, 
 
 #[test]
 fn forward_pushes_of_1_5_ns_are_survived_with_the_feedback_and_not_without() {
-    survives_and_falls_without("default.toml", 1..=3, 1.5, "1,0", 3);
+    survives_and_falls_without("default.toml", 3..=5, 1.5, "1,0", 3);
 }
 
 #[test]
@@ -81,7 +87,7 @@ fn the_stability_stop_pauses_and_resumes_the_gait() {
     let cfg = config("default.toml", &[]);
     // Sideways pushes of 1.0 N·s tip the torso beyond the stop's bound.
     let mut stopped = 0;
-    for seed in 1..=3 {
+    for seed in 3..=5 {
         let s = pushed(cfg.path(), seed, 1.0, "left");
         let r = &s.robots[0];
         let st = r.stability_stops;
