@@ -34,7 +34,15 @@ pub struct StopConfig {
 
 impl Default for StopConfig {
     fn default() -> Self {
-        Self { enabled: false, tilt_rad: 0.25, forward_tilt_rad: 0.25, capture_m: 0.08, stop_s: 0.1, hold_s: 0.5, resume_s: 1.0 }
+        Self {
+            enabled: false,
+            tilt_rad: 0.25,
+            forward_tilt_rad: 0.25,
+            capture_m: 0.08,
+            stop_s: 0.1,
+            hold_s: 0.5,
+            resume_s: 1.0,
+        }
     }
 }
 
@@ -105,10 +113,8 @@ impl StabilityStop {
             return 1.0;
         }
         let [pitch, roll] = tilt;
-        let over = roll.abs() > q.tilt_rad
-            || -pitch > q.tilt_rad
-            || pitch > q.forward_tilt_rad
-            || capture.abs() > q.capture_m;
+        let over =
+            roll.abs() > q.tilt_rad || -pitch > q.tilt_rad || pitch > q.forward_tilt_rad || capture.abs() > q.capture_m;
         self.state = match self.state {
             State::Walking if over && armed => {
                 self.report.count += 1;
