@@ -1,24 +1,26 @@
 //! Push recovery on short runs (the full suite is `scripts/push-suite.py`, see the README): the
-//! shipped feedback (step adjustment, gyro balance, stability stop) survives pushes the open-loop
-//! gait falls over, forward at 1.5 N·s and backward at 1.0 N·s, on both OP3 models; the stop
+//! feedback of `default.toml` (step adjustment, gyro balance, stability stop; opt-in on the
+//! Menagerie OP3) survives pushes the open-loop gait falls over, forward at 1.5 N·s and backward
+//! at 1.0 N·s, on both OP3 models; the stop
 //! pauses and resumes the gait after a sideways push and never fires on an unpushed walk.
 
 use synergait::control::RunSummary;
 use synergait::scenario::{Perturbations, PushSpec, Scenario};
 use synergait_system_tests::{root, shared, simulate};
 
-/// The feedback parts that ship on.
+/// The feedback parts that ship on in `default.toml` (opt-in in `menagerie.toml`).
 const SHIPPED: [&str; 3] = ["feedback.step", "feedback.gyro", "feedback.stop"];
 
-/// `config/control/<name>` with the `enabled` key of each table in `off` set to false, paths
-/// made absolute, in a temp file.
-fn config(name: &str, off: &[&str]) -> tempfile::NamedTempFile {
+/// `config/control/<name>` with the `enabled` key of each table in `set` set to its value,
+/// paths made absolute, in a temp file.
+fn config(name: &str, set: &[(&str, bool)]) -> tempfile::NamedTempFile {
     let dir = root().join("config/control");
     let mut text = std::fs::read_to_string(dir.join(name)).unwrap();
-    for table in off {
+    for (table, on) in set {
         let at = text.find(&format!("[{table}]")).unwrap_or_else(|| panic!("{name}: no [{table}]"));
-        let key = at + text[at..].find("\nenabled = true").unwrap_or_else(|| panic!("{name}: [{table}] is not on"));
-        text.replace_range(key..key + "\nenabled = true".len(), "\nenabled = false");
+        let key = at + text[at..].find("\nenabled = ").unwrap_or_else(|| panic!("{name}: [{table}] has no enabled"));
+        let end = key + 1 + text[key + 1..].find('\n').unwrap();
+        text.replace_range(key..end, &format!("\nenabled = {on}"));
     }
     text = text.replace("\"../", &format!("\"{}/../", dir.display()));
     let mut f = tempfile::Builder::new().suffix(".toml").tempfile().unwrap();
@@ -40,7 +42,7 @@ fn pushed(cfg: &std::path::Path, seed: u64, ns: f64, dir: &str) -> RunSummary {
     .unwrap()
 }
 
-/// Every seed survives `ns` toward `dir` with the shipped feedback; with it off, at least
+/// Every seed survives `ns` toward `dir` with the three parts on; with them off, at least
 /// `min_falls_off` of them fall.
 fn survives_and_falls_without(
     name: &str,
@@ -49,8 +51,8 @@ fn survives_and_falls_without(
     dir: &str,
     min_falls_off: usize,
 ) {
-    let on = config(name, &[]);
-    let off = config(name, &SHIPPED);
+    let on = config(name, &SHIPPED.map(|t| (t, true)));
+    let off = config(name, &SHIPPED.map(|t| (t, false)));
     let mut fell_off = 0;
     for seed in seeds.clone() {
         let s = pushed(on.path(), seed, ns, dir);
@@ -84,7 +86,7 @@ fn the_menagerie_op3_survives_forward_pushes_of_1_5_ns_with_the_feedback_and_not
 
 #[test]
 fn the_stability_stop_pauses_and_resumes_the_gait() {
-    let cfg = config("default.toml", &[]);
+    let cfg = config("default.toml", &SHIPPED.map(|t| (t, true)));
     // Sideways pushes of 1.0 N·s tip the torso beyond the stop's bound.
     let mut stopped = 0;
     for seed in 3..=5 {
