@@ -1,5 +1,6 @@
 //! Sensory feedback on the gait (`[feedback]` of the control config; each part switchable,
-//! gains in config, all off by default):
+//! gains in config; off unless the config switches it on, and the shipped configs switch on the
+//! gyro balance, the step adjustment and the stability stop):
 //!
 //! - **Phase resetting** (`[feedback.phase_reset]`): entrainment of the oscillators by foot
 //!   contact. During a calibration window after the gait has faded in, the oscillator phase at
@@ -246,11 +247,10 @@ impl Feedback {
     /// tick before the targets are commanded.
     pub fn observe(&mut self, t: f64, dt: f64, phase: f64, imu: Option<&ImuReading>, armed: bool) -> f64 {
         let Some(e) = self.torso.update(imu, phase, dt, self.stop.active()) else {
-            return self.stop.update(t, dt, 0.0, 0.0, armed);
+            return self.stop.update(t, dt, [0.0; 2], 0.0, armed);
         };
         let cp = self.cfg.step.capture_point(&e);
-        let tilt = e.pitch.abs().max(e.roll.abs());
-        self.stop.update(t, dt, tilt, cp[0].abs().max(cp[1].abs()), armed)
+        self.stop.update(t, dt, [e.pitch, e.roll], cp[0].abs().max(cp[1].abs()), armed)
     }
 
     /// Step adjustment's phase advance for robot `r` over the control period `dt`, s.
