@@ -1,6 +1,6 @@
 //! Push recovery on short runs (the full suite is `scripts/push-suite.py`, see the README): the
-//! feedback of `default.toml` (step adjustment, gyro balance, stability stop; opt-in on the
-//! Menagerie OP3) survives pushes the open-loop gait falls over, forward at 1.5 N·s and backward
+//! recommended feedback set (step adjustment, gyro balance, stability stop; opt-in in both
+//! control configs) survives pushes the open-loop gait falls over, forward at 1.5 N·s and backward
 //! at 1.0 N·s, on both OP3 models; the stop
 //! pauses and resumes the gait after a sideways push and never fires on an unpushed walk.
 
@@ -8,8 +8,8 @@ use synergait::control::RunSummary;
 use synergait::scenario::{Perturbations, PushSpec, Scenario};
 use synergait_system_tests::{root, shared, simulate};
 
-/// The feedback parts that ship on in `default.toml` (opt-in in `menagerie.toml`).
-const SHIPPED: [&str; 3] = ["feedback.step", "feedback.gyro", "feedback.stop"];
+/// The recommended feedback parts (opt-in in `default.toml` and `menagerie.toml`).
+const RECOMMENDED: [&str; 3] = ["feedback.step", "feedback.gyro", "feedback.stop"];
 
 /// `config/control/<name>` with the `enabled` key of each table in `set` set to its value,
 /// paths made absolute, in a temp file.
@@ -51,8 +51,8 @@ fn survives_and_falls_without(
     dir: &str,
     min_falls_off: usize,
 ) {
-    let on = config(name, &SHIPPED.map(|t| (t, true)));
-    let off = config(name, &SHIPPED.map(|t| (t, false)));
+    let on = config(name, &RECOMMENDED.map(|t| (t, true)));
+    let off = config(name, &RECOMMENDED.map(|t| (t, false)));
     let mut fell_off = 0;
     for seed in seeds.clone() {
         let s = pushed(on.path(), seed, ns, dir);
@@ -86,7 +86,7 @@ fn the_menagerie_op3_survives_forward_pushes_of_1_5_ns_with_the_feedback_and_not
 
 #[test]
 fn the_stability_stop_pauses_and_resumes_the_gait() {
-    let cfg = config("default.toml", &SHIPPED.map(|t| (t, true)));
+    let cfg = config("default.toml", &RECOMMENDED.map(|t| (t, true)));
     // Sideways pushes of 1.0 N·s tip the torso beyond the stop's bound.
     let mut stopped = 0;
     for seed in 3..=5 {
