@@ -308,7 +308,7 @@ fn navigating_allocations(ticks: u64) -> usize {
     let before = synergait_system_tests::allocations_so_far();
     for k in 0..ticks {
         if k == 300 {
-            cmd.set(VelocityCommand { vx: 0.3, wz: 0.2 });
+            cmd.set(VelocityCommand { vx: 0.3, vy: 0.0, wz: 0.2 });
         }
         l.step().unwrap();
     }

@@ -105,14 +105,15 @@ fn the_shipped_walking_model_is_reproduced_by_its_recipe() {
         assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     };
     ok(Command::new(BIN).args(["pattern", "-o"]).arg(dir.path()));
-    // The recipe of scripts/make-walk-model.sh.
+    // The recipe of scripts/make-walk-model.sh: every style of the gait file, 5 sources.
+    let cfg = PatternConfig::load(&root().join("config/gaits/op3-walk.toml")).unwrap();
     let mut learn = Command::new(BIN);
     learn.arg("learn");
-    for s in ["straight", "left", "right", "slow", "fast"] {
+    for s in cfg.styles.iter().map(|s| s.name.as_str()) {
         learn.arg("--style").arg(format!("{s}={}", dir.path().join(format!("{s}.csv")).display()));
     }
     let model = dir.path().join("walk.toml");
-    learn.args(["--sources", "4", "--rate", "125", "--seed", "1", "-o"]).arg(&model);
+    learn.args(["--sources", "5", "--rate", "125", "--seed", "1", "-o"]).arg(&model);
     ok(&mut learn);
     let a = SynergyModel::load(&model).unwrap();
     let b = SynergyModel::load(&root().join("config/models/op3-walk.toml")).unwrap();

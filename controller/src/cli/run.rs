@@ -265,6 +265,7 @@ fn run_session(
         let on_enter: &(dyn Fn() + Sync) = &press_enter;
         let k = super::teleop::Keyboard {
             max_forward: c.max_forward_mps,
+            max_lateral: c.max_lateral_mps,
             max_turn: c.max_turn_rad_s,
             on_enter: Some(on_enter),
         };

@@ -18,7 +18,7 @@ use crate::scenario::{self, Perturbations, PushSpec, Report, Runner, Scenario};
 /// Arguments of `synergait sim`; [`Scenario::from`] turns them into the scenario they run.
 #[derive(Debug, Clone, clap::Args)]
 #[command(
-    after_help = "Examples:\n  synergait sim\n  synergait sim --duration 30 --robots 4 --log out.csv\n  synergait sim --realtime --stand\n  synergait sim --realtime --watch --duration 600   # edit the configs while it runs\n  synergait sim --realtime --view   # build with `--features viewer`\n  synergait sim --duration 10 --robots 4 --record out/frames   # PNG frames (+ sim.mp4 with ffmpeg)\n  synergait sim --scene config/scenes/crowd.toml --json --plot crowd.svg   # a multi-robot scene\n  synergait sim --duration 40 --goal 3,2   # walk to (3, 2) m and stand there\n  synergait sim --duration 40 --goal 3,0 --obstacle 1.5,0,0.2   # around an obstacle\n  synergait sim --duration 20 --cmd-at 4=0.1,0.3 --cmd-at 12=0,0   # velocity commands, then stand\n  synergait sim --realtime --teleop --duration 600   # drive it from the keyboard\n\nWatch (--watch): the control config and its CPG config are polled every 0.25 s; live keys are\njoints[i].scale/offset, startup.gait_fade_s, oscillator.alpha, oscillator.omega0_rad_s.<style> and\ncoupling.strength (blended in over startup.gait_fade_s, >= 0.5 s), and safety.max_velocity_rad_s,\nsafety.max_tilt_rad and the values of limits.<joint> (at the next tick; a tightened joint limit\nmoves in at the speed limit). An edit to another key or an invalid value is\nrejected with the file and key on stderr; the run goes on with the last good config.\n\nView (--view): MuJoCo's native viewer, synced every control tick and paced to real time; needs a\nbuild with `cargo build --release -p synergait --features viewer` and a display (DISPLAY or\nWAYLAND_DISPLAY) with OpenGL. Closing the window ends the run.\n\nRecord (--record DIR): DIR/frame_00000.png, ... rendered offscreen through EGL (libEGL.so.1 and a\nGPU driver or Mesa's software device: apt-get install libegl1 libegl-mesa0 libgl1-mesa-dri);\nMUJOCO_GL=osmesa/glfw is refused (unset it or set MUJOCO_GL=egl). With ffmpeg: DIR/sim.mp4.\n\nExit status: 0 the run completed, 1 an error, 2 a bad command line, 3 a safe state not confirmed,\n4 a robot fell (the summary or --json is printed first), 5 a fault, 7 oscillators diverged,\n8 the simulation became unstable."
+    after_help = "Examples:\n  synergait sim\n  synergait sim --duration 30 --robots 4 --log out.csv\n  synergait sim --realtime --stand\n  synergait sim --realtime --watch --duration 600   # edit the configs while it runs\n  synergait sim --realtime --view   # build with `--features viewer`\n  synergait sim --duration 10 --robots 4 --record out/frames   # PNG frames (+ sim.mp4 with ffmpeg)\n  synergait sim --scene config/scenes/crowd.toml --json --plot crowd.svg   # a multi-robot scene\n  synergait sim --duration 40 --goal 3,2   # walk to (3, 2) m and stand there\n  synergait sim --duration 40 --goal 3,0 --obstacle 1.5,0,0.2   # around an obstacle\n  synergait sim --duration 20 --cmd-at 4=0.1,0.3 --cmd-at 12=0,0   # velocity commands, then stand\n  synergait sim --duration 20 --cmd-at 4=0,0.05,0   # step sideways to the left\n  synergait sim --realtime --teleop --duration 600   # drive it from the keyboard\n\nWatch (--watch): the control config and its CPG config are polled every 0.25 s; live keys are\njoints[i].scale/offset, startup.gait_fade_s, oscillator.alpha, oscillator.omega0_rad_s.<style> and\ncoupling.strength (blended in over startup.gait_fade_s, >= 0.5 s), and safety.max_velocity_rad_s,\nsafety.max_tilt_rad and the values of limits.<joint> (at the next tick; a tightened joint limit\nmoves in at the speed limit). An edit to another key or an invalid value is\nrejected with the file and key on stderr; the run goes on with the last good config.\n\nView (--view): MuJoCo's native viewer, synced every control tick and paced to real time; needs a\nbuild with `cargo build --release -p synergait --features viewer` and a display (DISPLAY or\nWAYLAND_DISPLAY) with OpenGL. Closing the window ends the run.\n\nRecord (--record DIR): DIR/frame_00000.png, ... rendered offscreen through EGL (libEGL.so.1 and a\nGPU driver or Mesa's software device: apt-get install libegl1 libegl-mesa0 libgl1-mesa-dri);\nMUJOCO_GL=osmesa/glfw is refused (unset it or set MUJOCO_GL=egl). With ffmpeg: DIR/sim.mp4.\n\nExit status: 0 the run completed, 1 an error, 2 a bad command line, 3 a safe state not confirmed,\n4 a robot fell (the summary or --json is printed first), 5 a fault, 7 oscillators diverged,\n8 the simulation became unstable."
 )]
 pub struct SimArgs {
     /// Control config [default: config/control/default.toml].
@@ -122,12 +122,13 @@ pub struct SimArgs {
     /// it is not a body in the simulation); repeatable.
     #[arg(long = "obstacle", value_name = "X,Y,R", value_parser = parse_obstacle, allow_hyphen_values = true)]
     pub obstacle: Vec<[f64; 3]>,
-    /// A velocity command at a time: `SECONDS=VX,WZ` (forward m/s, turn rad/s, + = left;
-    /// repeatable; limits in `[behaviour.command]`), e.g. `--cmd-at 5=0.1,0.5`; `0,0` stands.
-    #[arg(long = "cmd-at", value_name = "SECONDS=VX,WZ", value_parser = parse_cmd_at, allow_hyphen_values = true)]
-    pub cmd_at: Vec<(f64, [f64; 2])>,
+    /// A velocity command at a time: `SECONDS=VX,VY,WZ` (forward m/s, sideways m/s, turn rad/s,
+    /// + = left) or `SECONDS=VX,WZ` (no sideways part); repeatable; limits in
+    /// `[behaviour.command]`; e.g. `--cmd-at 5=0.1,0.5`, `--cmd-at 4=0,0.05,0`; `0,0` stands.
+    #[arg(long = "cmd-at", value_name = "SECONDS=VX[,VY],WZ", value_parser = parse_cmd_at, allow_hyphen_values = true)]
+    pub cmd_at: Vec<(f64, [f64; 3])>,
     /// Drive every robot from the keyboard (needs a terminal; paced to real time): ↑/W ↓/S
-    /// forward speed, ←/A →/D turn, space stop, Q end.
+    /// forward speed, ←/A →/D turn, Z/X sideways, space stop, Q end.
     #[arg(long)]
     pub teleop: bool,
 }
@@ -186,9 +187,14 @@ fn parse_obstacle(s: &str) -> Result<[f64; 3], String> {
     Ok(o)
 }
 
-fn parse_cmd_at(s: &str) -> Result<(f64, [f64; 2]), String> {
+fn parse_cmd_at(s: &str) -> Result<(f64, [f64; 3]), String> {
     let (t, v) = parse_at(s)?;
-    Ok((t, parse_numbers(v, "VX,WZ: forward m/s, turn rad/s")?))
+    let what = "VX,WZ (forward m/s, turn rad/s) or VX,VY,WZ (forward m/s, sideways m/s + = left, turn rad/s)";
+    if v.split(',').count() == 2 {
+        let [vx, wz] = parse_numbers(v, what)?;
+        return Ok((t, [vx, 0.0, wz]));
+    }
+    Ok((t, parse_numbers(v, what)?))
 }
 
 fn parse_push_dir(s: &str) -> Result<PushDirection, String> {
@@ -230,8 +236,8 @@ impl From<&SimArgs> for Scenario {
         for &(t, d) in &a.heading_at {
             s = s.heading_at(t, d);
         }
-        for &(t, [vx, wz]) in &a.cmd_at {
-            s = s.cmd_at(t, vx, wz);
+        for &(t, [vx, vy, wz]) in &a.cmd_at {
+            s = s.velocity_at(t, vx, vy, wz);
         }
         for &[x, y, r] in &a.obstacle {
             s = s.obstacle(x, y, r);
@@ -284,7 +290,12 @@ fn simulate_scene(a: &SimArgs, log: Option<PathBuf>) -> anyhow::Result<SceneRun>
         super::teleop::check_terminal()?;
         let cfg = s.control_config()?;
         let c = &cfg.behaviour.command;
-        let k = super::teleop::Keyboard { max_forward: c.max_forward_mps, max_turn: c.max_turn_rad_s, on_enter: None };
+        let k = super::teleop::Keyboard {
+            max_forward: c.max_forward_mps,
+            max_lateral: c.max_lateral_mps,
+            max_turn: c.max_turn_rad_s,
+            on_enter: None,
+        };
         super::teleop::with_keyboard(&cmd, k, run)??
     } else {
         run()?
@@ -437,8 +448,12 @@ pub fn plot_walk(a: &SimArgs, csv: &Path, svg: &Path) -> anyhow::Result<()> {
         if let Some(g) = ev.goal {
             parts.push(format!("goal ({:.1}, {:.1})", g[0], g[1]));
         }
-        if let Some([vx, wz]) = ev.cmd {
-            parts.push(format!("cmd {vx:.2} m/s, {wz:+.2} rad/s"));
+        if let Some(c) = ev.cmd.as_deref().and_then(crate::control::command::VelocityCommand::from_slice) {
+            if c.vy == 0.0 {
+                parts.push(format!("cmd {:.2} m/s, {:+.2} rad/s", c.vx, c.wz));
+            } else {
+                parts.push(format!("cmd {:.2} m/s, {:+.2} m/s sideways, {:+.2} rad/s", c.vx, c.vy, c.wz));
+            }
         }
         events.push(PlotEvent {
             at_s: ev.at_s,

@@ -4,8 +4,9 @@
 //! [`SharedCommand`] (atomics: the loop takes no lock and allocates nothing). The terminal is
 //! restored on every way out (the end of the run, an error, a panic: the guard's drop).
 //!
-//! Keys: ↑/W faster, ↓/S slower, ←/A turn more left, →/D turn more right, space stop (stand),
-//! Q, Esc or Ctrl-C end the run. Steps: [`SPEED_STEP_MPS`], [`TURN_STEP_RAD_S`]; the limits
+//! Keys: ↑/W faster, ↓/S slower, ←/A turn more left, →/D turn more right, Z step more to the
+//! left, X step more to the right, space stop (stand), Q, Esc or Ctrl-C end the run. Steps:
+//! [`SPEED_STEP_MPS`], [`LATERAL_STEP_MPS`], [`TURN_STEP_RAD_S`]; the limits
 //! are `[behaviour.command]`'s (the loop clamps and counts anything beyond).
 
 use std::io::{IsTerminal, Write};
@@ -19,15 +20,17 @@ use crate::control::command::{SharedCommand, VelocityCommand};
 
 /// Forward speed change per key press, m/s.
 pub const SPEED_STEP_MPS: f64 = 0.05;
+/// Sideways speed change per key press, m/s.
+pub const LATERAL_STEP_MPS: f64 = 0.02;
 /// Turn rate change per key press, rad/s.
 pub const TURN_STEP_RAD_S: f64 = 0.25;
 
 /// The keys' help line.
-pub const KEYS: &str = "teleop: ↑/W faster, ↓/S slower, ←/A left, →/D right, space stop, Q end";
+pub const KEYS: &str =
+    "teleop: ↑/W faster, ↓/S slower, ←/A turn left, →/D turn right, Z/X step left/right, space stop, Q end";
 
-/// What a key does to the command `c` within the limits (`max_forward` m/s, `max_turn` rad/s);
-/// `None`: end the run.
-pub fn apply_key(key: &KeyEvent, c: VelocityCommand, max_forward: f64, max_turn: f64) -> Option<VelocityCommand> {
+/// What a key does to the command `c` within the keyboard's limits; `None`: end the run.
+pub fn apply_key(key: &KeyEvent, c: VelocityCommand, k: &Keyboard<'_>) -> Option<VelocityCommand> {
     let ctrl_c = key.modifiers.contains(KeyModifiers::CONTROL) && key.code == KeyCode::Char('c');
     let mut c = c;
     match key.code {
@@ -37,12 +40,18 @@ pub fn apply_key(key: &KeyEvent, c: VelocityCommand, max_forward: f64, max_turn:
         KeyCode::Down | KeyCode::Char('s' | 'S') => c.vx -= SPEED_STEP_MPS,
         KeyCode::Left | KeyCode::Char('a' | 'A') => c.wz += TURN_STEP_RAD_S,
         KeyCode::Right | KeyCode::Char('d' | 'D') => c.wz -= TURN_STEP_RAD_S,
+        KeyCode::Char('z' | 'Z') => c.vy += LATERAL_STEP_MPS,
+        KeyCode::Char('x' | 'X') => c.vy -= LATERAL_STEP_MPS,
         KeyCode::Char(' ') => c = VelocityCommand::default(),
         _ => {}
     }
     // Round away the float steps' dust so that a step back lands on 0 exactly.
     let round = |v: f64| (v * 1e6).round() / 1e6;
-    Some(VelocityCommand { vx: round(c.vx.clamp(0.0, max_forward)), wz: round(c.wz.clamp(-max_turn, max_turn)) })
+    Some(VelocityCommand {
+        vx: round(c.vx.clamp(0.0, k.max_forward)),
+        vy: round(c.vy.clamp(-k.max_lateral, k.max_lateral)),
+        wz: round(c.wz.clamp(-k.max_turn, k.max_turn)),
+    })
 }
 
 /// Raw mode on the terminal while it lives.
@@ -66,7 +75,7 @@ impl Drop for RawMode {
 /// Fails unless stdin is a terminal (the keyboard).
 pub fn check_terminal() -> anyhow::Result<()> {
     if !std::io::stdin().is_terminal() {
-        bail!("--teleop reads the keyboard, but stdin is not a terminal: run it in a terminal (for scripted commands use `synergait sim --cmd-at T=VX,WZ` or [[schedule]] cmd entries)");
+        bail!("--teleop reads the keyboard, but stdin is not a terminal: run it in a terminal (for scripted commands use `synergait sim --cmd-at T=VX,VY,WZ` or [[schedule]] cmd entries)");
     }
     Ok(())
 }
@@ -76,6 +85,8 @@ pub fn check_terminal() -> anyhow::Result<()> {
 pub struct Keyboard<'a> {
     /// Largest forward speed, m/s.
     pub max_forward: f64,
+    /// Largest sideways speed, m/s (either way).
+    pub max_lateral: f64,
     /// Largest turn rate, rad/s.
     pub max_turn: f64,
     /// Called on each Enter press (the start confirmation of `synergait run`).
@@ -128,11 +139,14 @@ fn read_keys(cmd: &SharedCommand, done: &AtomicBool, k: Keyboard<'_>) -> anyhow:
             }
             continue;
         }
-        match apply_key(&key, c, k.max_forward, k.max_turn) {
+        match apply_key(&key, c, &k) {
             Some(n) => {
                 c = n;
                 cmd.set(c);
-                status(&format!("\rcommand: forward {:.2} m/s, turn {:+.2} rad/s   ", c.vx, c.wz));
+                status(&format!(
+                    "\rcommand: forward {:.2} m/s, sideways {:+.2} m/s, turn {:+.2} rad/s   ",
+                    c.vx, c.vy, c.wz
+                ));
             }
             None => {
                 cmd.request_quit();
@@ -155,6 +169,8 @@ fn status(s: &str) {
 mod tests {
     use super::*;
 
+    const LIM: Keyboard<'static> = Keyboard { max_forward: 0.25, max_lateral: 0.06, max_turn: 1.0, on_enter: None };
+
     fn key(code: KeyCode) -> KeyEvent {
         KeyEvent::new(code, KeyModifiers::NONE)
     }
@@ -162,32 +178,45 @@ mod tests {
     #[test]
     fn keys_step_the_command_within_the_limits() {
         let c = VelocityCommand::default();
-        let c = apply_key(&key(KeyCode::Up), c, 0.25, 1.0).unwrap();
-        assert_eq!(c, VelocityCommand { vx: 0.05, wz: 0.0 });
-        let c = apply_key(&key(KeyCode::Char('a')), c, 0.25, 1.0).unwrap();
-        assert_eq!(c, VelocityCommand { vx: 0.05, wz: 0.25 });
-        let c = apply_key(&key(KeyCode::Right), c, 0.25, 1.0).unwrap();
+        let c = apply_key(&key(KeyCode::Up), c, &LIM).unwrap();
+        assert_eq!(c, VelocityCommand { vx: 0.05, vy: 0.0, wz: 0.0 });
+        let c = apply_key(&key(KeyCode::Char('a')), c, &LIM).unwrap();
+        assert_eq!(c, VelocityCommand { vx: 0.05, vy: 0.0, wz: 0.25 });
+        let c = apply_key(&key(KeyCode::Right), c, &LIM).unwrap();
         assert_eq!(c.wz, 0.0);
-        let c = apply_key(&key(KeyCode::Down), c, 0.25, 1.0).unwrap();
+        let c = apply_key(&key(KeyCode::Down), c, &LIM).unwrap();
         assert_eq!(c.vx, 0.0);
-        let c = apply_key(&key(KeyCode::Down), c, 0.25, 1.0).unwrap();
+        let c = apply_key(&key(KeyCode::Down), c, &LIM).unwrap();
         assert_eq!(c.vx, 0.0, "no backward walking");
         let mut c = c;
         for _ in 0..10 {
-            c = apply_key(&key(KeyCode::Char('w')), c, 0.25, 1.0).unwrap();
-            c = apply_key(&key(KeyCode::Char('d')), c, 0.25, 1.0).unwrap();
+            c = apply_key(&key(KeyCode::Char('w')), c, &LIM).unwrap();
+            c = apply_key(&key(KeyCode::Char('d')), c, &LIM).unwrap();
         }
-        assert_eq!(c, VelocityCommand { vx: 0.25, wz: -1.0 });
-        assert_eq!(apply_key(&key(KeyCode::Char(' ')), c, 0.25, 1.0).unwrap(), VelocityCommand::default());
+        assert_eq!(c, VelocityCommand { vx: 0.25, vy: 0.0, wz: -1.0 });
+        assert_eq!(apply_key(&key(KeyCode::Char(' ')), c, &LIM).unwrap(), VelocityCommand::default());
+    }
+
+    #[test]
+    fn z_and_x_step_sideways_within_the_limit() {
+        let c = apply_key(&key(KeyCode::Char('z')), VelocityCommand::default(), &LIM).unwrap();
+        assert_eq!(c, VelocityCommand { vx: 0.0, vy: 0.02, wz: 0.0 });
+        let c = apply_key(&key(KeyCode::Char('X')), c, &LIM).unwrap();
+        assert_eq!(c.vy, 0.0);
+        let mut c = c;
+        for _ in 0..10 {
+            c = apply_key(&key(KeyCode::Char('x')), c, &LIM).unwrap();
+        }
+        assert_eq!(c, VelocityCommand { vx: 0.0, vy: -0.06, wz: 0.0 });
     }
 
     #[test]
     fn q_escape_and_ctrl_c_end_the_run() {
         let c = VelocityCommand::default();
-        assert!(apply_key(&key(KeyCode::Char('q')), c, 0.25, 1.0).is_none());
-        assert!(apply_key(&key(KeyCode::Esc), c, 0.25, 1.0).is_none());
+        assert!(apply_key(&key(KeyCode::Char('q')), c, &LIM).is_none());
+        assert!(apply_key(&key(KeyCode::Esc), c, &LIM).is_none());
         let ctrl_c = KeyEvent::new(KeyCode::Char('c'), KeyModifiers::CONTROL);
-        assert!(apply_key(&ctrl_c, c, 0.25, 1.0).is_none());
-        assert!(apply_key(&key(KeyCode::Char('c')), c, 0.25, 1.0).is_some());
+        assert!(apply_key(&ctrl_c, c, &LIM).is_none());
+        assert!(apply_key(&key(KeyCode::Char('c')), c, &LIM).is_some());
     }
 }

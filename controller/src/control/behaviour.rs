@@ -9,7 +9,8 @@
 //!   goal is the leader's position, ω₀ from the distance error); at the last waypoint the gait
 //!   fades out and the robot stands.
 //! - **velocity command** ([`super::command`], `[behaviour.command]`): forward speed → the
-//!   slow/straight/fast blend, turn rate → the left/right blend; a zero command stands.
+//!   slow/straight/fast blend, sideways speed → the side_left/side_right blend, turn rate → the
+//!   left/right blend; a zero command stands.
 //!
 //! The morph target is (1 − |u|) · the running style + |u| · (left style if u > 0 else right
 //! style), where the running style is the scheduled one (or the command's speed blend, or a
@@ -19,8 +20,8 @@
 //! - `[[schedule]]`: `{ at_s, style }` morphs to a style at loop time `at_s` (over the CPG
 //!   config's morph time constant); `{ at_s, heading_deg }` sets the heading goal (degrees
 //!   relative to the heading at the start of the gait, + = left) and holds it; `{ at_s, goal =
-//!   [x, y] }` walks to a goal (m, world frame) and stands there; `{ at_s, cmd = [vx, wz] }`
-//!   walks at a velocity command (m/s, rad/s).
+//!   [x, y] }` walks to a goal (m, world frame) and stands there; `{ at_s, cmd = [vx, vy, wz] }`
+//!   (or `[vx, wz]`) walks at a velocity command (m/s, rad/s).
 //!
 //! Stopping and starting again fade the gait against the standing pose over
 //! `startup.gait_fade_s`. Units: seconds, radians (degrees where named `_deg`), metres. IMU yaw:
@@ -53,9 +54,10 @@ pub struct ScheduleEvent {
     /// Walk to this goal, `[x, y]` m, world frame, and stand there (every robot).
     #[serde(default)]
     pub goal: Option<[f64; 2]>,
-    /// Walk at this velocity command, `[vx, wz]`: forward m/s, turn rad/s (+ = left).
+    /// Walk at this velocity command, `[vx, vy, wz]` or `[vx, wz]`: forward m/s, sideways m/s
+    /// (+ = left), turn rad/s (+ = left).
     #[serde(default)]
-    pub cmd: Option<[f64; 2]>,
+    pub cmd: Option<Vec<f64>>,
 }
 
 /// `[behaviour.heading]`.
@@ -126,8 +128,9 @@ impl BehaviourConfig {
                     return Err((format!("schedule[{i}].goal"), format!("expected [x, y] in metres, found {g:?}")));
                 }
             }
-            if let Some([vx, wz]) = e.cmd {
-                self.command.check(&format!("schedule[{i}].cmd"), VelocityCommand { vx, wz })?;
+            if let Some(v) = &e.cmd {
+                let key = format!("schedule[{i}].cmd");
+                self.command.check(&key, schedule_command(&key, v)?)?;
             }
             if let Some(h) = e.heading_deg {
                 if !h.is_finite() {
@@ -137,6 +140,14 @@ impl BehaviourConfig {
         }
         Ok(())
     }
+}
+
+/// A schedule entry's `cmd` numbers (`[vx, wz]` or `[vx, vy, wz]`) as a command; the error
+/// names `key`.
+fn schedule_command(key: &str, v: &[f64]) -> Result<VelocityCommand, (String, String)> {
+    VelocityCommand::from_slice(v).ok_or_else(|| {
+        (key.to_string(), format!("expected [vx, wz] or [vx, vy, wz] (m/s, m/s, rad/s), found {} numbers", v.len()))
+    })
 }
 
 /// One resolved schedule event.
@@ -161,6 +172,10 @@ struct Resolved {
     slow: Option<usize>,
     straight: Option<usize>,
     fast: Option<usize>,
+    side_left: Option<usize>,
+    side_right: Option<usize>,
+    spot_left: Option<usize>,
+    spot_right: Option<usize>,
 }
 
 /// What steers the robot now (see the module docs).
@@ -278,7 +293,10 @@ impl Behaviour {
                 style: s,
                 heading_rad: e.heading_deg.map(f64::to_radians),
                 goal: e.goal,
-                cmd: e.cmd.map(|[vx, wz]| VelocityCommand { vx, wz }),
+                cmd: match &e.cmd {
+                    Some(v) => Some(schedule_command(&format!("schedule[{i}].cmd"), v)?),
+                    None => None,
+                },
             });
         }
         let (left, right) = if cfg.heading.enabled {
@@ -299,6 +317,10 @@ impl Behaviour {
             slow: generator.style_index(&c.slow_style),
             straight: generator.style_index(&c.straight_style),
             fast: generator.style_index(&c.fast_style),
+            side_left: generator.style_index(&c.side_left_style),
+            side_right: generator.style_index(&c.side_right_style),
+            spot_left: generator.style_index(&c.spot_left_style),
+            spot_right: generator.style_index(&c.spot_right_style),
         };
         let n = generator.style_omega0().len();
         let waypoints = schedule.iter().filter(|e| e.goal.is_some()).count();
@@ -329,12 +351,15 @@ impl Behaviour {
             min_obstacle: f64::NAN,
             min_robot: f64::NAN,
         };
-        for (i, e) in schedule.iter().enumerate() {
+        for (i, e) in b.plan.events.iter().enumerate() {
             if e.goal.is_some() {
                 b.need_turn_styles(&format!("schedule[{i}].goal"))?;
             }
-            if e.cmd.is_some() {
+            if let Some(c) = e.cmd {
                 b.need_command_styles(&format!("schedule[{i}].cmd"))?;
+                if c.vy != 0.0 {
+                    b.need_lateral_styles(&format!("schedule[{i}].cmd"))?;
+                }
             }
         }
         Ok(b)
@@ -364,6 +389,23 @@ impl Behaviour {
             ("slow_style", self.plan.slow, &c.slow_style),
             ("straight_style", self.plan.straight, &c.straight_style),
             ("fast_style", self.plan.fast, &c.fast_style),
+        ] {
+            if s.is_none() {
+                return Err((
+                    format!("behaviour.command.{k}"),
+                    format!("the model has no style '{name}' ({why} needs it)"),
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    /// The sideways styles velocity commands use exist (`why`: what needs them).
+    pub fn need_lateral_styles(&self, why: &str) -> Result<(), (String, String)> {
+        let c = &self.command;
+        for (k, s, name) in [
+            ("side_left_style", self.plan.side_left, &c.side_left_style),
+            ("side_right_style", self.plan.side_right, &c.side_right_style),
         ] {
             if s.is_none() {
                 return Err((
@@ -666,7 +708,7 @@ impl Behaviour {
             return;
         };
         match drive {
-            Drive::Command(c) => self.speed_weights(c.vx),
+            Drive::Command(c) => self.command_weights(c),
             _ => {
                 self.weights.iter_mut().for_each(|w| *w = 0.0);
                 match near {
@@ -685,7 +727,21 @@ impl Behaviour {
             _ => (self.plan.nav_left.unwrap_or(self.base_style), self.plan.nav_right.unwrap_or(self.base_style)),
         };
         let turn = if u > 0.0 { left } else { right };
-        self.weights[turn] += u.abs();
+        // A command without forward speed turns on the spot (if the model has those styles).
+        let spot = match drive {
+            Drive::Command(c) => {
+                let s = if u > 0.0 { self.plan.spot_left } else { self.plan.spot_right };
+                s.map(|s| (s, self.command.spot_share(c.vx)))
+            }
+            _ => None,
+        };
+        match spot {
+            Some((s, share)) => {
+                self.weights[turn] += u.abs() * (1.0 - share);
+                self.weights[s] += u.abs() * share;
+            }
+            None => self.weights[turn] += u.abs(),
+        }
         let _ = generator.morph_mut(r).set_target_barycentric(&self.weights);
     }
 
@@ -806,6 +862,20 @@ impl Behaviour {
         let w = self.nav.omega_max(period_of(omega0));
         let max = self.nav.config().max_blend;
         (c.wz / w).clamp(-max, max)
+    }
+
+    /// The blend for command `c` before the turn: the straight styles for the forward speed,
+    /// and a share of the sideways style for the sideways speed, into `self.weights`.
+    fn command_weights(&mut self, c: VelocityCommand) {
+        self.speed_weights(c.vx);
+        let Some((left, lam)) = self.command.lateral_blend(c.vy) else {
+            return;
+        };
+        let Some(side) = (if left { self.plan.side_left } else { self.plan.side_right }) else {
+            return;
+        };
+        self.weights.iter_mut().for_each(|w| *w *= 1.0 - lam);
+        self.weights[side] += lam;
     }
 
     /// The straight-style blend for forward speed `vx` into `self.weights`.

@@ -48,6 +48,10 @@ pub struct WalkParams {
     pub period_s: f64,
     /// Forward body travel per single step, m.
     pub step_m: f64,
+    /// Sideways body travel per single step, m (+ = to the left: the left foot steps out, the
+    /// right one follows in). Optional in `[walk]` (0: no sideways stepping).
+    #[serde(default)]
+    pub lateral_m: f64,
     /// Heading change per double step, degrees (+ = turning left).
     pub turn_deg: f64,
     /// Swing foot lift, m.
@@ -95,6 +99,24 @@ pub struct PatternConfig {
     pub stand: BTreeMap<String, f64>,
     /// The styles, in file order.
     pub styles: Vec<StyleSpec>,
+    /// Smallest lateral distance between the two ankle points a style may bring them to, m
+    /// (`[limits] min_foot_spacing_m`): sideways steps widen the stance to keep it.
+    pub min_foot_spacing_m: f64,
+}
+
+/// `[limits]`: bounds every style keeps.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawLimits {
+    /// Smallest lateral ankle-point spacing, m.
+    min_foot_spacing_m: f64,
+}
+
+impl Default for RawLimits {
+    fn default() -> Self {
+        // The OP3's standing spacing: the two hip points 2 × 0.035 m apart.
+        RawLimits { min_foot_spacing_m: 0.07 }
+    }
 }
 
 /// The joints whose standing angle `[stand]` gives (the other joints are written by the pattern).
@@ -107,6 +129,8 @@ struct Raw {
     output: RawOutput,
     stand: BTreeMap<String, f64>,
     walk: WalkParams,
+    #[serde(default)]
+    limits: RawLimits,
     style: Vec<toml::Table>,
 }
 
@@ -159,6 +183,10 @@ impl PatternConfig {
                 return Err(key(format!("geometry.{k}"), format!("expected a length > 0 m, found {v}")));
             }
         }
+        let gap = raw.limits.min_foot_spacing_m;
+        if !(gap.is_finite() && (0.0..=0.2).contains(&gap)) {
+            return Err(key("limits.min_foot_spacing_m".into(), format!("expected 0..=0.2 m, found {gap}")));
+        }
         let base = toml::Table::try_from(&raw.walk)
             .map_err(|e| PatternConfigError::Parse { path: p(), message: e.to_string() })?;
         let mut styles = Vec::with_capacity(raw.style.len());
@@ -210,6 +238,7 @@ impl PatternConfig {
             cycles: raw.output.cycles,
             stand: raw.stand,
             styles,
+            min_foot_spacing_m: gap,
         })
     }
 
@@ -230,6 +259,7 @@ fn validate(w: &WalkParams) -> Result<(), (String, String)> {
     };
     check("period_s", w.period_s, 0.2, 5.0)?;
     check("step_m", w.step_m, -0.1, 0.1)?;
+    check("lateral_m", w.lateral_m, -0.05, 0.05)?;
     check("turn_deg", w.turn_deg, -90.0, 90.0)?;
     check("foot_height_m", w.foot_height_m, 0.0, 0.1)?;
     check("sway_m", w.sway_m, 0.0, 0.06)?;

@@ -6,8 +6,12 @@
 //! body at constant speed (the body travels `step_m` per single step); in swing it moves
 //! forwards on a cosine profile and lifts by `foot_height_m` (raised cosine, zero vertical
 //! speed at lift-off and touch-down). Curved walking turns the feet the same way about the
-//! vertical (hip yaw): `turn_deg` per cycle. The body sways sideways over the stance foot by
-//! `sway_m` (sinusoid, phase lead `sway_lead`); the shoulders swing opposite to the legs.
+//! vertical (hip yaw): `turn_deg` per cycle. Sideways stepping moves the feet across the same
+//! way as forward walking moves them fore and aft (`lateral_m` per single step, + = left): the
+//! leading foot steps out, the other follows in, and if that would bring the ankle points closer
+//! than `[limits] min_foot_spacing_m` both feet stand wider by the difference. The body sways
+//! sideways over the stance foot by `sway_m` (sinusoid, phase lead `sway_lead`); the shoulders
+//! swing opposite to the legs.
 
 use std::f64::consts::PI;
 use std::path::Path;
@@ -70,12 +74,16 @@ pub struct Pattern {
     pub params: WalkParams,
     /// Standing shoulder pitches (right, left), rad (the arm swing's centre).
     pub shoulder_stand: [f64; 2],
+    /// Smallest lateral distance between the ankle points, m.
+    pub min_foot_spacing_m: f64,
 }
 
-/// Where one foot is at a phase: fore-aft and lift (m), yaw (rad).
+/// Where one foot is at a phase relative to its standing place: fore-aft, sideways (+ = left)
+/// and lift (m), yaw (rad).
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct FootPhase {
     x: f64,
+    y: f64,
     z: f64,
     yaw: f64,
 }
@@ -90,7 +98,28 @@ impl Pattern {
             geometry: cfg.geometry,
             params: s.params.clone(),
             shoulder_stand: [sho("r_sho_pitch"), sho("l_sho_pitch")],
+            min_foot_spacing_m: cfg.min_foot_spacing_m,
         })
+    }
+
+    /// Half the sideways stance travel of each foot relative to the body, m (signed as
+    /// `lateral_m`).
+    fn y_amp(&self) -> f64 {
+        self.params.lateral_m * (1.0 - self.swing_fraction())
+    }
+
+    /// Extra outward offset of each foot, m, so that the ankle points never come closer than
+    /// `min_foot_spacing_m` (the narrowest moment of sideways stepping).
+    fn widening(&self) -> f64 {
+        let nominal = 2.0 * (self.geometry.hip_y_m + self.params.foot_y_m);
+        let narrowest = nominal - 2.0 * self.y_amp().abs();
+        (0.5 * (self.min_foot_spacing_m - narrowest)).max(0.0)
+    }
+
+    /// Lateral distance between the ankle points at phase `phi` ∈ [0, 1), m.
+    pub fn foot_spacing(&self, phi: f64) -> f64 {
+        let (r, l) = (self.foot(Side::Right, phi), self.foot(Side::Left, phi));
+        2.0 * (self.geometry.hip_y_m + self.params.foot_y_m + self.widening()) + l.y - r.y
     }
 
     /// Fraction of a cycle one foot swings.
@@ -111,18 +140,25 @@ impl Pattern {
         let u = (phi - start).rem_euclid(1.0);
         // Half the stance travel (relative to the body), m and rad.
         let x_amp = w.step_m * (1.0 - f);
+        let y_amp = self.y_amp();
         let yaw_amp = 0.5 * w.turn_deg.to_radians() * (1.0 - f);
         if u < f {
             let s = u / f;
             let e = 0.5 * (1.0 - (PI * s).cos());
             FootPhase {
                 x: -x_amp + 2.0 * x_amp * e,
+                y: -y_amp + 2.0 * y_amp * e,
                 z: w.foot_height_m * 0.5 * (1.0 - (2.0 * PI * s).cos()),
                 yaw: -yaw_amp + 2.0 * yaw_amp * e,
             }
         } else {
             let s = (u - f) / (1.0 - f);
-            FootPhase { x: x_amp - 2.0 * x_amp * s, z: 0.0, yaw: yaw_amp - 2.0 * yaw_amp * s }
+            FootPhase {
+                x: x_amp - 2.0 * x_amp * s,
+                y: y_amp - 2.0 * y_amp * s,
+                z: 0.0,
+                yaw: yaw_amp - 2.0 * yaw_amp * s,
+            }
         }
     }
 
@@ -131,11 +167,12 @@ impl Pattern {
         let w = &self.params;
         let phi = (t / w.period_s).rem_euclid(1.0);
         let sway = w.sway_m * (2.0 * PI * (phi + w.sway_lead)).sin();
+        let wide = self.widening();
         let mut q = [0.0; 14];
         for (k, side) in [Side::Right, Side::Left].into_iter().enumerate() {
             let fp = self.foot(side, phi);
             let target = FootTarget {
-                ankle: [w.foot_x_m + fp.x, side.sign() * w.foot_y_m - sway, -w.height_m + fp.z],
+                ankle: [w.foot_x_m + fp.x, side.sign() * (w.foot_y_m + wide) + fp.y - sway, -w.height_m + fp.z],
                 yaw: fp.yaw,
             };
             let a = leg_ik(&self.geometry, side, &target, w.torso_pitch_rad).map_err(|source| PatternError::Ik {
@@ -206,6 +243,7 @@ mod tests {
         WalkParams {
             period_s: 0.6,
             step_m: 0.04,
+            lateral_m: 0.0,
             turn_deg: 0.0,
             foot_height_m: 0.04,
             sway_m: 0.02,
@@ -220,7 +258,13 @@ mod tests {
     }
 
     fn pat(p: WalkParams) -> Pattern {
-        Pattern { name: "t".into(), geometry: LegGeometry::OP3, params: p, shoulder_stand: [0.0, 0.0] }
+        Pattern {
+            name: "t".into(),
+            geometry: LegGeometry::OP3,
+            params: p,
+            shoulder_stand: [0.0, 0.0],
+            min_foot_spacing_m: 0.07,
+        }
     }
 
     #[test]

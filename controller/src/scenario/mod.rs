@@ -207,8 +207,14 @@ impl Scenario {
     }
 
     /// Adds a velocity command at `at_s` (s): forward `vx` m/s, turn `wz` rad/s (+ = left).
-    pub fn cmd_at(mut self, at_s: f64, vx: f64, wz: f64) -> Self {
-        self.schedule.push(ScheduleEvent { at_s, cmd: Some([vx, wz]), ..ScheduleEvent::default() });
+    pub fn cmd_at(self, at_s: f64, vx: f64, wz: f64) -> Self {
+        self.velocity_at(at_s, vx, 0.0, wz)
+    }
+
+    /// Adds a velocity command at `at_s` (s): forward `vx` m/s, sideways `vy` m/s, turn `wz`
+    /// rad/s (+ = left).
+    pub fn velocity_at(mut self, at_s: f64, vx: f64, vy: f64, wz: f64) -> Self {
+        self.schedule.push(ScheduleEvent { at_s, cmd: Some(vec![vx, vy, wz]), ..ScheduleEvent::default() });
         self
     }
 
@@ -305,8 +311,7 @@ impl Scenario {
             )));
         }
         for e in &self.schedule {
-            if let Some([vx, wz]) = e.cmd {
-                let c = crate::control::command::VelocityCommand { vx, wz };
+            if let Some(c) = e.cmd.as_deref().and_then(crate::control::command::VelocityCommand::from_slice) {
                 cfg.behaviour.command.check("--cmd-at", c).map_err(|(k, why)| {
                     ScenarioError::Invalid(format!("{k}: {why} (limits in {})", cfg.path.display()))
                 })?;
