@@ -886,6 +886,15 @@ impl Behaviour {
             return;
         };
         let u = self.command.speed_path(vx);
+        if let (true, Some(l), Some(r)) = (u == 0.0, self.plan.spot_left, self.plan.spot_right) {
+            // Below the slow style's speed: the rest is stepping in place (the two on-the-spot
+            // styles in equal parts: their turns cancel).
+            let share = self.command.spot_share(vx);
+            self.weights[slow] += 1.0 - share;
+            self.weights[l] += 0.5 * share;
+            self.weights[r] += 0.5 * share;
+            return;
+        }
         let (a, b, f) = if u <= 1.0 { (slow, mid, u) } else { (mid, fast, u - 1.0) };
         self.weights[a] += 1.0 - f;
         self.weights[b] += f;

@@ -8,7 +8,9 @@
 //! - **speed → style**: the forward speed picks a point on the path `slow_style` →
 //!   `straight_style` → `fast_style` by the speeds these styles walk (`slow_mps`,
 //!   `straight_mps`, `fast_mps`; measured, see the README), linearly in between; below
-//!   `slow_mps` the slow style. ω₀ follows the blend (each style has its own).
+//!   `slow_mps` a share `1 − vx / slow_mps` of the slow style goes to stepping in place (the
+//!   two on-the-spot styles in equal parts, if the model has them). ω₀ follows the blend (each
+//!   style has its own).
 //! - **sideways → side_left/side_right**: the blend toward `side_left_style` (vy > 0) or
 //!   `side_right_style` (vy < 0) is `|vy| / side_left_mps` (or `side_right_mps`, the speeds those
 //!   styles walk sideways), at most 1; the forward blend gets the rest.
