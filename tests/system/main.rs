@@ -21,6 +21,7 @@ mod inputs;
 mod logs;
 mod navigation;
 mod odometry;
+mod omni;
 mod pattern;
 mod plots;
 mod push_recovery;

@@ -272,3 +272,25 @@ fn validate(w: &WalkParams) -> Result<(), (String, String)> {
     check("arm_swing_rad", w.arm_swing_rad, 0.0, 1.0)?;
     Ok(())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const SHIPPED: &str = include_str!("../../../config/gaits/op3-walk.toml");
+
+    #[test]
+    fn sideways_styles_and_limits_are_read_and_checked() {
+        let c = PatternConfig::parse(SHIPPED, Path::new("walk.toml")).unwrap();
+        assert_eq!(c.min_foot_spacing_m, 0.07);
+        let side = c.style("side_left").unwrap();
+        assert!(side.params.lateral_m > 0.0 && side.params.step_m == 0.0, "{side:?}");
+        assert_eq!(c.style("straight").unwrap().params.lateral_m, 0.0, "no sideways part unless a style sets it");
+        let bad = SHIPPED.replace("lateral_m = 0.025", "lateral_m = 0.2");
+        let e = PatternConfig::parse(&bad, Path::new("walk.toml")).unwrap_err().to_string();
+        assert!(e.contains("side_left") && e.contains("lateral_m") && e.contains("0.2"), "{e}");
+        let bad = SHIPPED.replace("min_foot_spacing_m = 0.07", "min_foot_spacing_m = -0.01");
+        let e = PatternConfig::parse(&bad, Path::new("walk.toml")).unwrap_err().to_string();
+        assert!(e.contains("limits.min_foot_spacing_m"), "{e}");
+    }
+}

@@ -310,6 +310,56 @@ mod tests {
     }
 
     #[test]
+    fn sideways_steps_lead_out_follow_in_and_keep_the_spacing() {
+        let w = WalkParams { step_m: 0.0, lateral_m: 0.025, ..params() };
+        let p = pat(w.clone());
+        // Left stance around φ = 0.25: the foot moves right under the body at 2 · lateral / period.
+        let h = 1e-4;
+        let v = (p.foot(Side::Left, 0.25 + h).y - p.foot(Side::Left, 0.25 - h).y) / (2.0 * h * w.period_s);
+        assert!((v + 2.0 * w.lateral_m / w.period_s).abs() < 1e-9, "{v}");
+        // The left (leading) foot swings outward (+y), the right one follows inward (+y too).
+        assert!(p.foot(Side::Left, 0.95).y > p.foot(Side::Left, 0.55).y);
+        assert!(p.foot(Side::Right, 0.45).y > p.foot(Side::Right, 0.05).y);
+        // Wide after the leading step (φ = 0), narrow after the following one (φ = 0.5), never
+        // below the minimum spacing, which the narrowest moment just reaches.
+        let spacing: Vec<f64> = (0..600).map(|k| p.foot_spacing(k as f64 / 600.0)).collect();
+        let min = spacing.iter().copied().fold(f64::INFINITY, f64::min);
+        assert!(min >= 0.07 - 1e-9 && min < 0.07 + 1e-3, "narrowest {min}");
+        assert!(p.foot_spacing(0.0) > p.foot_spacing(0.5) + 0.05, "{} vs {}", p.foot_spacing(0.0), p.foot_spacing(0.5));
+        // Stepping right mirrors it.
+        let r = pat(WalkParams { lateral_m: -0.025, ..w });
+        assert!(r.foot_spacing(0.5) > r.foot_spacing(0.0) + 0.05);
+        assert!((0..600).all(|k| r.foot_spacing(k as f64 / 600.0) >= 0.07 - 1e-9));
+    }
+
+    #[test]
+    fn sideways_poses_solve_and_the_ankles_follow_the_feet() {
+        use crate::pattern::ik::{leg_fk, LegAngles};
+        let p = pat(WalkParams { step_m: 0.0, lateral_m: 0.025, sway_m: 0.0, ..params() });
+        let g = LegGeometry::OP3;
+        let (_, poses) = p.sample(100.0, 1).unwrap();
+        let mut max_roll = 0.0f64;
+        for (k, q) in poses.iter().enumerate() {
+            let leg = |i: usize| LegAngles {
+                hip_yaw: q[i],
+                hip_roll: q[2 + i],
+                hip_pitch: q[4 + i],
+                knee: q[6 + i],
+                ank_pitch: q[8 + i],
+                ank_roll: q[10 + i],
+            };
+            let (_, right) = leg_fk(&g, Side::Right, &leg(0));
+            let (_, left) = leg_fk(&g, Side::Left, &leg(1));
+            // Ankle points in the torso frame, their lateral distance as the pattern meant it.
+            let gap = (g.hip_y_m + left[1]) - (-g.hip_y_m + right[1]);
+            let phi = (k as f64 / 100.0 / p.params.period_s).rem_euclid(1.0);
+            assert!((gap - p.foot_spacing(phi)).abs() < 1e-9, "t = {} s: {gap} vs {}", k as f64 / 100.0, p.foot_spacing(phi));
+            max_roll = max_roll.max(q[2].abs()).max(q[3].abs());
+        }
+        assert!(max_roll > 0.05, "the hips roll to step sideways ({max_roll} rad)");
+    }
+
+    #[test]
     fn pose_is_periodic_and_errors_name_the_style() {
         let p = pat(params());
         let (a, b) = (p.pose(0.1).unwrap(), p.pose(0.1 + 0.6).unwrap());

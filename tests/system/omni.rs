@@ -1,0 +1,57 @@
+//! The omnidirectional gait in MuJoCo: velocity commands with a sideways part step sideways in
+//! the commanded direction, and a turn command without forward speed turns on the spot, all
+//! without a fall; the command line takes `T=VX,VY,WZ` and names bad input.
+
+use std::process::Command;
+
+use synergait_system_tests::{root, BIN};
+
+/// Command `(vx, vy, wz)` from 4 s to 14 s: (lateral displacement m, forward m, heading change °).
+fn walk(vx: f64, vy: f64, wz: f64) -> (f64, f64, f64) {
+    let s = synergait_system_tests::scenario(14.0).velocity_at(4.0, vx, vy, wz);
+    let r = &synergait_system_tests::simulate(&s).unwrap().robots[0];
+    assert!(r.fall_tick.is_none(), "fell with the command ({vx}, {vy}, {wz})");
+    (r.odometry.lateral_drift_m, r.odometry.distance_m, r.odometry.heading_change_deg)
+}
+
+#[test]
+fn sideways_commands_step_left_and_right() {
+    // 10 s at 0.05 m/s sideways; a shortened target of 0.035 m/s (measured 0.05 over 30 s).
+    let (left, _, hl) = walk(0.0, 0.05, 0.0);
+    let (right, _, hr) = walk(0.0, -0.05, 0.0);
+    assert!(left > 0.35, "left: {left:.3} m sideways in 10 s");
+    assert!(right < -0.35, "right: {right:.3} m sideways in 10 s");
+    assert!(hl.abs() < 30.0 && hr.abs() < 30.0, "heading kept: {hl:.0}°, {hr:.0}°");
+}
+
+#[test]
+fn a_turn_command_without_forward_speed_turns_on_the_spot() {
+    // 10 s at 0.6 rad/s (34°/s); a shortened target of 25°/s (measured 37°/s over 30 s), and the
+    // torso stays near where it started turning (the 4 s before the command walk forward a little).
+    let (lat, fwd, h) = walk(0.0, 0.0, 0.6);
+    assert!(h > 250.0, "left: {h:.0}° in 10 s");
+    assert!(lat.abs() < 0.15 && fwd.abs() < 0.35, "on the spot: {fwd:.3} m forward, {lat:.3} m sideways");
+    let (_, _, h) = walk(0.0, 0.0, -0.6);
+    assert!(h < -250.0, "right: {h:.0}° in 10 s");
+}
+
+#[test]
+fn the_command_line_takes_three_numbers_and_names_bad_ones() {
+    let run = |cmd: &str| {
+        Command::new(BIN)
+            .args(["sim", "--duration", "0.5", "--json", "--cmd-at", cmd])
+            .current_dir(root())
+            .output()
+            .unwrap()
+    };
+    let ok = run("0.2=0,0.03,0.1");
+    assert!(ok.status.success(), "{}", String::from_utf8_lossy(&ok.stderr));
+    let two = run("0.2=0.1,0.2");
+    assert!(two.status.success(), "{}", String::from_utf8_lossy(&two.stderr));
+    let fast = run("0.2=0,0.5,0");
+    let e = String::from_utf8_lossy(&fast.stderr);
+    assert!(!fast.status.success() && e.contains("--cmd-at") && e.contains("max_lateral_mps"), "{e}");
+    let four = run("0.2=0,0,0,0");
+    let e = String::from_utf8_lossy(&four.stderr);
+    assert!(!four.status.success() && e.contains("VX,VY,WZ"), "{e}");
+}
