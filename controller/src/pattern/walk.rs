@@ -353,7 +353,12 @@ mod tests {
             // Ankle points in the torso frame, their lateral distance as the pattern meant it.
             let gap = (g.hip_y_m + left[1]) - (-g.hip_y_m + right[1]);
             let phi = (k as f64 / 100.0 / p.params.period_s).rem_euclid(1.0);
-            assert!((gap - p.foot_spacing(phi)).abs() < 1e-9, "t = {} s: {gap} vs {}", k as f64 / 100.0, p.foot_spacing(phi));
+            assert!(
+                (gap - p.foot_spacing(phi)).abs() < 1e-9,
+                "t = {} s: {gap} vs {}",
+                k as f64 / 100.0,
+                p.foot_spacing(phi)
+            );
             max_roll = max_roll.max(q[2].abs()).max(q[3].abs());
         }
         assert!(max_roll > 0.05, "the hips roll to step sideways ({max_roll} rad)");
