@@ -109,7 +109,8 @@ impl Pattern {
     }
 
     /// Extra outward offset of each foot, m, so that the ankle points never come closer than
-    /// `min_foot_spacing_m` (the narrowest moment of sideways stepping).
+    /// `min_foot_spacing_m`, from both feet's sideways extremes (a bound: in double support the
+    /// feet never reach them at once, so the stance ends up a few millimetres wider).
     fn widening(&self) -> f64 {
         let nominal = 2.0 * (self.geometry.hip_y_m + self.params.foot_y_m);
         let narrowest = nominal - 2.0 * self.y_amp().abs();
@@ -321,14 +322,16 @@ mod tests {
         assert!(p.foot(Side::Left, 0.95).y > p.foot(Side::Left, 0.55).y);
         assert!(p.foot(Side::Right, 0.45).y > p.foot(Side::Right, 0.05).y);
         // Wide after the leading step (φ = 0), narrow after the following one (φ = 0.5), never
-        // below the minimum spacing, which the narrowest moment just reaches.
+        // below the minimum spacing. The widening is taken from both feet's sideways extremes,
+        // which they never reach at once (the double support), so the narrowest moment is up to
+        // 2 · |a| · d / (2 (1 − f)) = 5 mm wider here.
         let spacing: Vec<f64> = (0..600).map(|k| p.foot_spacing(k as f64 / 600.0)).collect();
         let min = spacing.iter().copied().fold(f64::INFINITY, f64::min);
-        assert!(min >= 0.07 - 1e-9 && min < 0.07 + 1e-3, "narrowest {min}");
-        assert!(p.foot_spacing(0.0) > p.foot_spacing(0.5) + 0.05, "{} vs {}", p.foot_spacing(0.0), p.foot_spacing(0.5));
+        assert!(min >= 0.07 - 1e-9 && min < 0.07 + 0.0051, "narrowest {min}");
+        assert!(p.foot_spacing(0.0) > p.foot_spacing(0.5) + 0.04, "{} vs {}", p.foot_spacing(0.0), p.foot_spacing(0.5));
         // Stepping right mirrors it.
         let r = pat(WalkParams { lateral_m: -0.025, ..w });
-        assert!(r.foot_spacing(0.5) > r.foot_spacing(0.0) + 0.05);
+        assert!(r.foot_spacing(0.5) > r.foot_spacing(0.0) + 0.04);
         assert!((0..600).all(|k| r.foot_spacing(k as f64 / 600.0) >= 0.07 - 1e-9));
     }
 
