@@ -122,9 +122,9 @@ pub struct SimArgs {
     /// it is not a body in the simulation); repeatable.
     #[arg(long = "obstacle", value_name = "X,Y,R", value_parser = parse_obstacle, allow_hyphen_values = true)]
     pub obstacle: Vec<[f64; 3]>,
-    /// A velocity command at a time: `SECONDS=VX,VY,WZ` (forward m/s, sideways m/s, turn rad/s,
-    /// + = left) or `SECONDS=VX,WZ` (no sideways part); repeatable; limits in
-    /// `[behaviour.command]`; e.g. `--cmd-at 5=0.1,0.5`, `--cmd-at 4=0,0.05,0`; `0,0` stands.
+    /// A velocity command at a time: `SECONDS=VX,VY,WZ` (forward m/s, sideways m/s and turn
+    /// rad/s, both positive to the left) or `SECONDS=VX,WZ` (no sideways part); repeatable; limits
+    /// in `[behaviour.command]`; e.g. `--cmd-at 5=0.1,0.5`, `--cmd-at 4=0,0.05,0`; `0,0` stands.
     #[arg(long = "cmd-at", value_name = "SECONDS=VX[,VY],WZ", value_parser = parse_cmd_at, allow_hyphen_values = true)]
     pub cmd_at: Vec<(f64, [f64; 3])>,
     /// Drive every robot from the keyboard (needs a terminal; paced to real time): ↑/W ↓/S

@@ -327,7 +327,7 @@ mod tests {
         // 2 · |a| · d / (2 (1 − f)) = 5 mm wider here.
         let spacing: Vec<f64> = (0..600).map(|k| p.foot_spacing(k as f64 / 600.0)).collect();
         let min = spacing.iter().copied().fold(f64::INFINITY, f64::min);
-        assert!(min >= 0.07 - 1e-9 && min < 0.07 + 0.0051, "narrowest {min}");
+        assert!((0.07 - 1e-9..0.07 + 0.0051).contains(&min), "narrowest {min}");
         assert!(p.foot_spacing(0.0) > p.foot_spacing(0.5) + 0.04, "{} vs {}", p.foot_spacing(0.0), p.foot_spacing(0.5));
         // Stepping right mirrors it.
         let r = pat(WalkParams { lateral_m: -0.025, ..w });
