@@ -379,7 +379,10 @@ def score_style(a, setup, model, style, direction, sign):
 
 
 def make_model(a, gait, model, demos):
-    env = dict(os.environ, GAIT=str(gait), MODEL=str(model), DEMOS=str(demos), SYNERGAIT_BIN=str(a.binary))
+    learn = [s for s in a.learn_styles.split(",") if s]
+    learn += [s for s in a.styles.split(",") if s and s not in learn]
+    env = dict(os.environ, GAIT=str(gait), MODEL=str(model), DEMOS=str(demos), SYNERGAIT_BIN=str(a.binary),
+               STYLES=",".join(learn), SOURCES=str(a.sources))
     r = subprocess.run(["bash", str(MAKE_MODEL)], capture_output=True, text=True, env=env, cwd=ROOT)
     if r.returncode != 0:
         raise BadValues(f"scripts/make-walk-model.sh failed: {r.stderr.strip()[-600:]}")
@@ -574,6 +577,10 @@ def parse():
     ap.add_argument("--sampler", choices=("tpe", "nsga2"), default="tpe")
     ap.add_argument("--seed", type=int, help="sampler seed (worker k uses seed + k)")
     ap.add_argument("--styles", default="straight", help="styles to score, comma-separated (default straight)")
+    ap.add_argument("--learn-styles", default="straight,left,right,slow,fast",
+                    help="styles each trial's model is learned from (the styles scored are added; "
+                         "default the shipped walking model's five)")
+    ap.add_argument("--sources", type=int, default=4, help="sources of each trial's model (default 4)")
     ap.add_argument("--direction", action="append", default=[], metavar="STYLE=forward|lateral|yaw")
     ap.add_argument("--servo", choices=("xm430", "flat"), help="servo model to run the study on")
     ap.add_argument("--space", help="TOML file with a [space] table: key = [low, high(, step)]")

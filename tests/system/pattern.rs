@@ -97,27 +97,26 @@ fn cli_writes_one_csv_per_style_and_names_bad_input() {
     assert!(e.contains("height_m") && e.contains("0.3"), "{e}");
 }
 
-#[test]
-fn the_shipped_walking_model_is_reproduced_by_its_recipe() {
+/// `scripts/make-walk-model.sh` with `STYLES` (comma list, empty = all) and `SOURCES` into a
+/// temp model, compared with the shipped `config/models/<shipped>`.
+fn recipe_reproduces(shipped: &str, styles: &str, sources: &str) {
     let dir = tempfile::tempdir().unwrap();
-    let ok = |c: &mut Command| {
-        let o = c.current_dir(root()).output().unwrap();
-        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    };
-    ok(Command::new(BIN).args(["pattern", "-o"]).arg(dir.path()));
-    // The recipe of scripts/make-walk-model.sh.
-    let mut learn = Command::new(BIN);
-    learn.arg("learn");
-    for s in ["straight", "left", "right", "slow", "fast"] {
-        learn.arg("--style").arg(format!("{s}={}", dir.path().join(format!("{s}.csv")).display()));
-    }
     let model = dir.path().join("walk.toml");
-    learn.args(["--sources", "4", "--rate", "125", "--seed", "1", "-o"]).arg(&model);
-    ok(&mut learn);
+    let o = Command::new("bash")
+        .arg(root().join("scripts/make-walk-model.sh"))
+        .env("SYNERGAIT_BIN", BIN)
+        .env("MODEL", &model)
+        .env("DEMOS", dir.path().join("demos"))
+        .env("STYLES", styles)
+        .env("SOURCES", sources)
+        .current_dir(root())
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let a = SynergyModel::load(&model).unwrap();
-    let b = SynergyModel::load(&root().join("config/models/op3-walk.toml")).unwrap();
+    let b = SynergyModel::load(&root().join("config/models").join(shipped)).unwrap();
     assert_eq!(a.channels, b.channels);
-    assert_eq!(a.styles.len(), b.styles.len());
+    assert_eq!(a.styles.len(), b.styles.len(), "{shipped}");
     let close = |x: &[f64], y: &[f64], what: &str| {
         assert_eq!(x.len(), y.len(), "{what}");
         for (p, q) in x.iter().zip(y) {
@@ -127,8 +126,24 @@ fn the_shipped_walking_model_is_reproduced_by_its_recipe() {
     for (sa, sb) in a.styles.iter().zip(&b.styles) {
         assert_eq!(sa.name, sb.name);
         assert!((sa.period_s - sb.period_s).abs() < 1e-9);
-        close(&sa.means, &sb.means, &format!("{} means", sa.name));
-        close(&sa.weights.concat(), &sb.weights.concat(), &format!("{} weights", sa.name));
+        close(&sa.means, &sb.means, &format!("{shipped} {} means", sa.name));
+        close(&sa.weights.concat(), &sb.weights.concat(), &format!("{shipped} {} weights", sa.name));
     }
-    assert!((a.quality - b.quality).abs() < 1e-9);
+    assert!((a.quality - b.quality).abs() < 1e-9, "{shipped}");
+}
+
+#[test]
+fn the_shipped_walking_model_is_reproduced_by_its_recipe() {
+    // The two recipes scripts/make-walk-model.sh runs without MODEL.
+    recipe_reproduces("op3-walk.toml", "straight,left,right,slow,fast", "4");
+}
+
+#[test]
+fn the_shipped_omnidirectional_model_is_reproduced_by_its_recipe() {
+    let cfg = PatternConfig::load(&root().join("config/gaits/op3-walk.toml")).unwrap();
+    let m = SynergyModel::load(&root().join("config/models/op3-omni.toml")).unwrap();
+    let names: Vec<&str> = m.styles.iter().map(|s| s.name.as_str()).collect();
+    let all: Vec<&str> = cfg.styles.iter().map(|s| s.name.as_str()).collect();
+    assert_eq!(names, all, "the omnidirectional model has every style of the gait file");
+    recipe_reproduces("op3-omni.toml", "", "5");
 }

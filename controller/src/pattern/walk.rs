@@ -6,8 +6,12 @@
 //! body at constant speed (the body travels `step_m` per single step); in swing it moves
 //! forwards on a cosine profile and lifts by `foot_height_m` (raised cosine, zero vertical
 //! speed at lift-off and touch-down). Curved walking turns the feet the same way about the
-//! vertical (hip yaw): `turn_deg` per cycle. The body sways sideways over the stance foot by
-//! `sway_m` (sinusoid, phase lead `sway_lead`); the shoulders swing opposite to the legs.
+//! vertical (hip yaw): `turn_deg` per cycle. Sideways stepping moves the feet across the same
+//! way as forward walking moves them fore and aft (`lateral_m` per single step, + = left): the
+//! leading foot steps out, the other follows in, and if that would bring the ankle points closer
+//! than `[limits] min_foot_spacing_m` both feet stand wider by the difference. The body sways
+//! sideways over the stance foot by `sway_m` (sinusoid, phase lead `sway_lead`); the shoulders
+//! swing opposite to the legs.
 
 use std::f64::consts::PI;
 use std::path::Path;
@@ -70,12 +74,16 @@ pub struct Pattern {
     pub params: WalkParams,
     /// Standing shoulder pitches (right, left), rad (the arm swing's centre).
     pub shoulder_stand: [f64; 2],
+    /// Smallest lateral distance between the ankle points, m.
+    pub min_foot_spacing_m: f64,
 }
 
-/// Where one foot is at a phase: fore-aft and lift (m), yaw (rad).
+/// Where one foot is at a phase relative to its standing place: fore-aft, sideways (+ = left)
+/// and lift (m), yaw (rad).
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct FootPhase {
     x: f64,
+    y: f64,
     z: f64,
     yaw: f64,
 }
@@ -90,7 +98,29 @@ impl Pattern {
             geometry: cfg.geometry,
             params: s.params.clone(),
             shoulder_stand: [sho("r_sho_pitch"), sho("l_sho_pitch")],
+            min_foot_spacing_m: cfg.min_foot_spacing_m,
         })
+    }
+
+    /// Half the sideways stance travel of each foot relative to the body, m (signed as
+    /// `lateral_m`).
+    fn y_amp(&self) -> f64 {
+        self.params.lateral_m * (1.0 - self.swing_fraction())
+    }
+
+    /// Extra outward offset of each foot, m, so that the ankle points never come closer than
+    /// `min_foot_spacing_m`, from both feet's sideways extremes (a bound: in double support the
+    /// feet never reach them at once, so the stance ends up a few millimetres wider).
+    fn widening(&self) -> f64 {
+        let nominal = 2.0 * (self.geometry.hip_y_m + self.params.foot_y_m);
+        let narrowest = nominal - 2.0 * self.y_amp().abs();
+        (0.5 * (self.min_foot_spacing_m - narrowest)).max(0.0)
+    }
+
+    /// Lateral distance between the ankle points at phase `phi` ∈ [0, 1), m.
+    pub fn foot_spacing(&self, phi: f64) -> f64 {
+        let (r, l) = (self.foot(Side::Right, phi), self.foot(Side::Left, phi));
+        2.0 * (self.geometry.hip_y_m + self.params.foot_y_m + self.widening()) + l.y - r.y
     }
 
     /// Fraction of a cycle one foot swings.
@@ -111,18 +141,25 @@ impl Pattern {
         let u = (phi - start).rem_euclid(1.0);
         // Half the stance travel (relative to the body), m and rad.
         let x_amp = w.step_m * (1.0 - f);
+        let y_amp = self.y_amp();
         let yaw_amp = 0.5 * w.turn_deg.to_radians() * (1.0 - f);
         if u < f {
             let s = u / f;
             let e = 0.5 * (1.0 - (PI * s).cos());
             FootPhase {
                 x: -x_amp + 2.0 * x_amp * e,
+                y: -y_amp + 2.0 * y_amp * e,
                 z: w.foot_height_m * 0.5 * (1.0 - (2.0 * PI * s).cos()),
                 yaw: -yaw_amp + 2.0 * yaw_amp * e,
             }
         } else {
             let s = (u - f) / (1.0 - f);
-            FootPhase { x: x_amp - 2.0 * x_amp * s, z: 0.0, yaw: yaw_amp - 2.0 * yaw_amp * s }
+            FootPhase {
+                x: x_amp - 2.0 * x_amp * s,
+                y: y_amp - 2.0 * y_amp * s,
+                z: 0.0,
+                yaw: yaw_amp - 2.0 * yaw_amp * s,
+            }
         }
     }
 
@@ -131,11 +168,12 @@ impl Pattern {
         let w = &self.params;
         let phi = (t / w.period_s).rem_euclid(1.0);
         let sway = w.sway_m * (2.0 * PI * (phi + w.sway_lead)).sin();
+        let wide = self.widening();
         let mut q = [0.0; 14];
         for (k, side) in [Side::Right, Side::Left].into_iter().enumerate() {
             let fp = self.foot(side, phi);
             let target = FootTarget {
-                ankle: [w.foot_x_m + fp.x, side.sign() * w.foot_y_m - sway, -w.height_m + fp.z],
+                ankle: [w.foot_x_m + fp.x, side.sign() * (w.foot_y_m + wide) + fp.y - sway, -w.height_m + fp.z],
                 yaw: fp.yaw,
             };
             let a = leg_ik(&self.geometry, side, &target, w.torso_pitch_rad).map_err(|source| PatternError::Ik {
@@ -206,6 +244,7 @@ mod tests {
         WalkParams {
             period_s: 0.6,
             step_m: 0.04,
+            lateral_m: 0.0,
             turn_deg: 0.0,
             foot_height_m: 0.04,
             sway_m: 0.02,
@@ -220,7 +259,13 @@ mod tests {
     }
 
     fn pat(p: WalkParams) -> Pattern {
-        Pattern { name: "t".into(), geometry: LegGeometry::OP3, params: p, shoulder_stand: [0.0, 0.0] }
+        Pattern {
+            name: "t".into(),
+            geometry: LegGeometry::OP3,
+            params: p,
+            shoulder_stand: [0.0, 0.0],
+            min_foot_spacing_m: 0.07,
+        }
     }
 
     #[test]
@@ -263,6 +308,63 @@ mod tests {
         assert!(max_yaw > 0.05, "{max_yaw}");
         let (_, straight) = pat(params()).sample(100.0, 2).unwrap();
         assert!(straight.iter().all(|q| q[0] == 0.0 && q[1] == 0.0));
+    }
+
+    #[test]
+    fn sideways_steps_lead_out_follow_in_and_keep_the_spacing() {
+        let w = WalkParams { step_m: 0.0, lateral_m: 0.025, ..params() };
+        let p = pat(w.clone());
+        // Left stance around φ = 0.25: the foot moves right under the body at 2 · lateral / period.
+        let h = 1e-4;
+        let v = (p.foot(Side::Left, 0.25 + h).y - p.foot(Side::Left, 0.25 - h).y) / (2.0 * h * w.period_s);
+        assert!((v + 2.0 * w.lateral_m / w.period_s).abs() < 1e-9, "{v}");
+        // The left (leading) foot swings outward (+y), the right one follows inward (+y too).
+        assert!(p.foot(Side::Left, 0.95).y > p.foot(Side::Left, 0.55).y);
+        assert!(p.foot(Side::Right, 0.45).y > p.foot(Side::Right, 0.05).y);
+        // Wide after the leading step (φ = 0), narrow after the following one (φ = 0.5), never
+        // below the minimum spacing. The widening is taken from both feet's sideways extremes,
+        // which they never reach at once (the double support), so the narrowest moment is up to
+        // 2 · |a| · d / (2 (1 − f)) = 5 mm wider here.
+        let spacing: Vec<f64> = (0..600).map(|k| p.foot_spacing(k as f64 / 600.0)).collect();
+        let min = spacing.iter().copied().fold(f64::INFINITY, f64::min);
+        assert!((0.07 - 1e-9..0.07 + 0.0051).contains(&min), "narrowest {min}");
+        assert!(p.foot_spacing(0.0) > p.foot_spacing(0.5) + 0.04, "{} vs {}", p.foot_spacing(0.0), p.foot_spacing(0.5));
+        // Stepping right mirrors it.
+        let r = pat(WalkParams { lateral_m: -0.025, ..w });
+        assert!(r.foot_spacing(0.5) > r.foot_spacing(0.0) + 0.04);
+        assert!((0..600).all(|k| r.foot_spacing(k as f64 / 600.0) >= 0.07 - 1e-9));
+    }
+
+    #[test]
+    fn sideways_poses_solve_and_the_ankles_follow_the_feet() {
+        use crate::pattern::ik::{leg_fk, LegAngles};
+        let p = pat(WalkParams { step_m: 0.0, lateral_m: 0.025, sway_m: 0.0, ..params() });
+        let g = LegGeometry::OP3;
+        let (_, poses) = p.sample(100.0, 1).unwrap();
+        let mut max_roll = 0.0f64;
+        for (k, q) in poses.iter().enumerate() {
+            let leg = |i: usize| LegAngles {
+                hip_yaw: q[i],
+                hip_roll: q[2 + i],
+                hip_pitch: q[4 + i],
+                knee: q[6 + i],
+                ank_pitch: q[8 + i],
+                ank_roll: q[10 + i],
+            };
+            let (_, right) = leg_fk(&g, Side::Right, &leg(0));
+            let (_, left) = leg_fk(&g, Side::Left, &leg(1));
+            // Ankle points in the torso frame, their lateral distance as the pattern meant it.
+            let gap = (g.hip_y_m + left[1]) - (-g.hip_y_m + right[1]);
+            let phi = (k as f64 / 100.0 / p.params.period_s).rem_euclid(1.0);
+            assert!(
+                (gap - p.foot_spacing(phi)).abs() < 1e-9,
+                "t = {} s: {gap} vs {}",
+                k as f64 / 100.0,
+                p.foot_spacing(phi)
+            );
+            max_roll = max_roll.max(q[2].abs()).max(q[3].abs());
+        }
+        assert!(max_roll > 0.05, "the hips roll to step sideways ({max_roll} rad)");
     }
 
     #[test]
