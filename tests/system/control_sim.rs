@@ -128,3 +128,26 @@ fn realtime_run_is_paced_and_lock_step_is_not() {
     assert_eq!(s.timing.ticks, 49, "one period per tick after the first: {s}");
     assert!(s.paced && !simulate(&args(0.1)).unwrap().paced);
 }
+
+#[test]
+fn a_closed_stdout_ends_sim_and_sweep_quietly() {
+    // `synergait sim --json | head -c 0`: the reader is gone before the summary is printed.
+    for args in [
+        &["sim", "--duration", "0.5", "--json"][..],
+        &["sim", "--duration", "0.5"][..],
+        &["sweep", "--trials", "1", "--push-trials", "0", "--duration", "0.5", "--json"][..],
+    ] {
+        let mut child = std::process::Command::new(synergait_system_tests::BIN)
+            .args(args)
+            .current_dir(root())
+            .stdout(std::process::Stdio::piped())
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .unwrap();
+        drop(child.stdout.take());
+        let out = child.wait_with_output().unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(0), "{args:?}: {err}");
+        assert!(!err.contains("panicked"), "{args:?}: {err}");
+    }
+}

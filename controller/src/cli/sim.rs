@@ -356,16 +356,16 @@ fn run_scene(a: &SimArgs) -> anyhow::Result<()> {
         if let Some(p) = &a.log {
             super::output::write_summary_file(p, r)?;
         }
-        println!("{}", r.to_json_with_scene(scene));
+        super::output::out(&format!("{}\n", r.to_json_with_scene(scene)));
         return super::output::sim_exit(r);
     }
-    print!("{r}");
-    for line in r.walk_lines() {
-        println!("{line}");
+    // A closed stdout (`| head`) ends the printing quietly; the exit status stays the run's.
+    let mut text = r.to_string();
+    for line in r.walk_lines().into_iter().chain(run.scene.iter().flat_map(|s| s.lines())) {
+        text.push_str(&line);
+        text.push('\n');
     }
-    for line in run.scene.iter().flat_map(|s| s.lines()) {
-        println!("{line}");
-    }
+    super::output::out(&text);
     if let Some(p) = &a.log {
         super::output::write_summary(p, r)?;
     }
@@ -407,13 +407,15 @@ pub fn run(a: SimArgs) -> anyhow::Result<()> {
         if let Some(p) = &a.log {
             super::output::write_summary_file(p, &r)?;
         }
-        println!("{}", r.to_json());
+        super::output::out(&format!("{}\n", r.to_json()));
         return super::output::sim_exit(&r);
     }
-    print!("{r}");
+    let mut text = r.to_string();
     for line in r.walk_lines() {
-        println!("{line}");
+        text.push_str(&line);
+        text.push('\n');
     }
+    super::output::out(&text);
     if let Some(p) = &a.log {
         super::output::write_summary(p, &r)?;
     }

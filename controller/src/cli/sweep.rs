@@ -124,9 +124,9 @@ pub fn run(a: SweepArgs) -> anyhow::Result<()> {
     pb.finish_and_clear();
     let r = r?;
     if a.json {
-        println!("{}", serde_json::to_string(&r)?);
+        super::output::out(&format!("{}\n", serde_json::to_string(&r)?));
     } else {
-        print!("{r}");
+        super::output::out(&r.to_string());
     }
     Ok(())
 }
