@@ -69,3 +69,26 @@ fn the_command_line_takes_three_numbers_and_names_bad_ones() {
     let e = String::from_utf8_lossy(&plain.stderr);
     assert!(!plain.status.success() && e.contains("side_left"), "{e}");
 }
+
+#[test]
+fn a_live_sideways_command_without_sideways_styles_is_dropped_and_counted() {
+    // As from the keyboard: the command arrives through a SharedCommand, which is not checked
+    // before the run. The default model has no sideways styles: the sideways part is dropped
+    // (the robot steps in place) and counted; the omnidirectional model steps sideways.
+    let run = |model: Option<&str>| {
+        let cmd = synergait::control::command::SharedCommand::new();
+        cmd.set(synergait::control::command::VelocityCommand { vx: 0.0, vy: 0.05, wz: 0.0 });
+        let mut s = synergait_system_tests::scenario(10.0);
+        s.model = model.map(|m| root().join(m));
+        let r = synergait::scenario::Runner::new(&s).command(Some(&cmd)).sim().unwrap().summary;
+        let r = &r.robots[0];
+        assert!(r.fall_tick.is_none(), "{model:?}: fell");
+        (r.behaviour.commands_clamped, r.odometry.lateral_drift_m)
+    };
+    let (clamped, side) = run(None);
+    assert!(clamped >= 1, "the dropped sideways part is counted: {clamped}");
+    assert!(side.abs() < 0.15, "no sideways walk without the styles: {side:.3} m");
+    let (clamped, side) = run(Some(OMNI));
+    assert_eq!(clamped, 0);
+    assert!(side > 0.15, "the omnidirectional model steps left: {side:.3} m");
+}

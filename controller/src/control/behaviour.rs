@@ -635,7 +635,13 @@ impl Behaviour {
     }
 
     fn set_command(&mut self, c: VelocityCommand) {
-        let (c, clamped) = self.command.clamp(c);
+        let (mut c, mut clamped) = self.command.clamp(c);
+        // A sideways part the model has no styles for (keyboard; files and flags are refused
+        // before the run) is dropped and counted with the clamped commands.
+        if c.vy != 0.0 && (self.plan.side_left.is_none() || self.plan.side_right.is_none()) {
+            c.vy = 0.0;
+            clamped = true;
+        }
         if clamped {
             self.clamped += 1;
         }
