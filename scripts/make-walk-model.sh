@@ -15,7 +15,7 @@
 #                                   MODEL, every style of GAIT with 4 sources unless:
 #   STYLES=a,b,c SOURCES=N          learn only these styles (in the gait file's order), N sources
 #   SYNERGAIT_BIN=FILE              use this synergait binary (no MuJoCo set-up, no cargo build)
-# E.g. `GAIT=my-gait.toml MODEL=my-model.toml DEMOS=/tmp/demos scripts/make-walk-model.sh`
+# E.g. `GAIT=my-gait.toml MODEL=my-model.toml DEMOS=out/my-demos scripts/make-walk-model.sh`
 # (scripts/tune.py regenerates every trial's model this way).
 set -euo pipefail
 here=$PWD
