@@ -55,7 +55,7 @@ learn() {
     echo "make-walk-model: $gait has no [[style]] ${only:+among $only }(synergait pattern wrote no demonstration)" >&2
     exit 1
   fi
-  "$bin" learn "${styles[@]}" --sources "$sources" --rate 125 --seed 1 -o "$out"
+  "$bin" learn "${styles[@]}" --sources "$sources" --rate 125 --min-period 0.3 --seed 1 -o "$out"
 }
 if [ -n "$model" ]; then
   learn "$model" "${SOURCES:-4}" "${STYLES:-}"

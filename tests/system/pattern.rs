@@ -97,6 +97,54 @@ fn cli_writes_one_csv_per_style_and_names_bad_input() {
     assert!(e.contains("height_m") && e.contains("0.3"), "{e}");
 }
 
+/// The `period s` column of `synergait learn`'s table for `style`.
+fn learned_period(table: &str, style: &str) -> f64 {
+    let row = table.lines().find(|l| l.split_whitespace().next() == Some(style)).unwrap_or_else(|| panic!("{table}"));
+    row.split_whitespace().nth(1).unwrap().parse().unwrap()
+}
+
+#[test]
+fn a_gait_cycle_shorter_than_half_a_second_is_learned_at_its_own_period_with_min_period() {
+    // A 0.4 s cycle: the default search (cycles of 0.5 s and up) finds the double cycle and
+    // says so; `--min-period 0.3` finds the cycle itself and keeps every one of them.
+    let dir = tempfile::tempdir().unwrap();
+    let text = std::fs::read_to_string(root().join("config/gaits/op3-walk.toml")).unwrap();
+    let walk = text.find("[walk]").unwrap();
+    let start = walk + text[walk..].find("period_s = ").unwrap();
+    let end = start + text[start..].find('#').unwrap();
+    let gait = dir.path().join("gait.toml");
+    std::fs::write(&gait, format!("{}period_s = 0.4 {}", &text[..start], &text[end..])).unwrap();
+    let out = Command::new(BIN)
+        .args(["pattern", "--style", "straight", "--config"])
+        .arg(&gait)
+        .arg("-o")
+        .arg(dir.path())
+        .current_dir(root())
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let demo = format!("straight={}", dir.path().join("straight.csv").display());
+    let learn = |extra: &[&str]| {
+        let o = Command::new(BIN)
+            .args(["learn", "--style", &demo, "--sources", "3", "--rate", "125", "-o"])
+            .arg(dir.path().join("m.toml"))
+            .args(extra)
+            .output()
+            .unwrap();
+        (o.status.success(), String::from_utf8_lossy(&o.stdout).into_owned(), String::from_utf8_lossy(&o.stderr).into_owned())
+    };
+    let (ok, table, err) = learn(&[]);
+    assert!(ok, "{err}");
+    assert!((learned_period(&table, "straight") - 0.8).abs() < 0.02, "{table}");
+    assert!(err.contains("dropped"), "the double cycle leaves cycles out, with a warning: {err}");
+    let (ok, table, err) = learn(&["--min-period", "0.3"]);
+    assert!(ok, "{err}");
+    assert!((learned_period(&table, "straight") - 0.4).abs() < 0.01, "{table}");
+    assert!(!err.contains("dropped"), "{err}");
+    let (ok, _, err) = learn(&["--min-period", "0"]);
+    assert!(!ok && err.contains("--min-period") && err.contains("found 0"), "{err}");
+}
+
 /// `scripts/make-walk-model.sh` with `STYLES` (comma list, empty = all) and `SOURCES` into a
 /// temp model, compared with the shipped `config/models/<shipped>`.
 fn recipe_reproduces(shipped: &str, styles: &str, sources: &str) {

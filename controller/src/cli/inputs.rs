@@ -22,6 +22,10 @@ pub struct DemoArgs {
     /// T-pose reference frame 0 (cgspeed CMU files): auto-detect, always drop, or keep.
     #[arg(long, value_enum, default_value_t = Tpose::Auto)]
     pub tpose: Tpose,
+    /// Shortest gait cycle (double step) the period search accepts, s: 0.5 suits human clips;
+    /// a robot demonstration with a shorter cycle needs it lower, or a double cycle is found.
+    #[arg(long = "min-period", default_value_t = 0.5, value_name = "SECONDS")]
+    pub min_period_s: f64,
 }
 
 /// Fewest samples per average cycle (`--samples`).
@@ -71,6 +75,13 @@ impl DemoArgs {
             "--samples: expected {MIN_SAMPLES}..={MAX_SAMPLES} samples per cycle, found {}",
             self.samples
         );
+        let defaults = crate::demo::CycleOptions::default();
+        anyhow::ensure!(
+            self.min_period_s.is_finite() && self.min_period_s > 0.0 && self.min_period_s < defaults.max_period_s,
+            "--min-period: expected a period in (0, {}) s, found {}",
+            defaults.max_period_s,
+            self.min_period_s
+        );
         let joint_set = match &self.joints {
             Some(p) => JointSet::from_toml_file(p)?,
             None => JointSet::default_set(),
@@ -84,6 +95,7 @@ impl DemoArgs {
                 Tpose::Drop => TposeMode::Drop,
                 Tpose::Keep => TposeMode::Keep,
             },
+            cycle: crate::demo::CycleOptions { min_period_s: self.min_period_s, ..defaults },
             ..LoadOptions::default()
         })
     }
