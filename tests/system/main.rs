@@ -16,6 +16,7 @@ mod control_sim;
 mod control_watch;
 mod cpg_cli;
 mod cpg_observe;
+mod fault_isolation;
 mod faults;
 mod inputs;
 mod logs;

@@ -20,7 +20,10 @@ OpenCR's register 24; the robot stands (or sits, with a [sit] pose in the contro
 the host turns torque on. At the end (--duration, Ctrl-C, SIGTERM) it prints the ground truth: the summary\n\
 of `synergait sim` (with --json, the same JSON), and what only the twin sees (JSON key `twin`): each servo's\n\
 Torque Enable and actuator force (a servo with torque off is limp in the simulation, the others hold), the\n\
-tick of the ground-truth fall criterion and since when the servos have been in a safe state (hold or torque off).")]
+tick of the ground-truth fall criterion and since when the servos have been in a safe state (hold or torque off).\n\n\
+If the simulation becomes unstable (MuJoCo's \"Nan, Inf or huge value\" warning), the twin stops the physics in that\n\
+step, puts the servos in the control config's safety.on_bus_fault state (hold: goals at the last present positions;\n\
+torque_off), keeps them there, prints the summary and exits with status 8.")]
 pub struct EmulateArgs {
     /// Servo IDs, e.g. `1-20` or `1,3,5-7`.
     #[arg(long, default_value = "1-20", value_name = "LIST")]
@@ -222,6 +225,10 @@ fn physics(args: &EmulateArgs, chain: ChainOptions) -> anyhow::Result<()> {
             println!("{line}");
         }
     }
+    if let (crate::control::StopReason::SimulationUnstable(_), Some(u)) = (&r.summary.stop, &seen.sim_unstable) {
+        let message = format!("{} (physics tick {}, {:.3} s)", r.summary.stop, u.tick, u.time_s);
+        return Err(super::output::Exit { code: super::output::EXIT_SIM_UNSTABLE, message }.into());
+    }
     Ok(())
 }
 
@@ -242,5 +249,11 @@ fn twin_lines(t: &crate::scenario::twin::TwinReport) -> Vec<String> {
         "twin: fall criterion met at tick {}; safe state at the servos: {safe}{after}",
         t.fall_criterion_tick.map_or_else(|| "none".to_string(), |k| k.to_string())
     ));
+    if let Some(u) = &t.sim_unstable {
+        lines.push(format!(
+            "twin: SIMULATION UNSTABLE at physics tick {} ({:.3} s): physics stopped, servos in {:?}",
+            u.tick, u.time_s, u.safe_state
+        ));
+    }
     lines
 }

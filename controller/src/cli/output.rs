@@ -127,12 +127,27 @@ fn fault_exit(r: &Report) -> anyhow::Result<()> {
 }
 
 /// The exit status of a `synergait sim` by how it ended: a safe state not confirmed
-/// ([`EXIT_SAFE_STATE_FAILED`]), a fault of the run (see [`run_exit`]'s codes), a robot that fell
+/// ([`EXIT_SAFE_STATE_FAILED`]), a fault of the run (see [`run_exit`]'s codes), a robot whose
+/// oscillators diverged while the others ran on ([`EXIT_OSCILLATOR_FAULT`]), a robot that fell
 /// ([`EXIT_FELL`]; the summary and `--json` are printed first), else success.
 pub fn sim_exit(r: &Report) -> anyhow::Result<()> {
     check_safe_state(r)?;
     fault_exit(r)?;
     let robots = &r.summary.robots;
+    let diverged: Vec<String> = robots
+        .iter()
+        .enumerate()
+        .filter_map(|(i, x)| x.diverged.map(|d| format!("robot {i} at tick {}", d.tick)))
+        .collect();
+    if !diverged.is_empty() {
+        let message = format!(
+            "oscillators diverged: {} of {} robots ({}); each was held in its safe state and the others ran on",
+            diverged.len(),
+            robots.len(),
+            diverged.join(", ")
+        );
+        return Err(Exit { code: EXIT_OSCILLATOR_FAULT, message }.into());
+    }
     let fell = robots.iter().filter(|x| x.fall_tick.is_some()).count();
     if fell > 0 {
         let message = format!("{fell} of {} robots fell (the summary says when)", robots.len());
@@ -252,6 +267,23 @@ mod tests {
         let x = sim_exit(&report(StopReason::AllRobotsSafe, true, false)).unwrap_err();
         let x = x.downcast_ref::<Exit>().expect("an Exit");
         assert!(x.code == EXIT_FELL && x.message.contains("fell"), "a fall in sim: {}", x.message);
+        // One robot of two diverged and the other ran to the end (and fell): still status 7.
+        let mut one = report(StopReason::Duration, false, false);
+        one.summary.hardware = None;
+        let fault = crate::cpg::network::Fault {
+            robot: 1,
+            unit: 0,
+            time_s: 0.02,
+            non_finite: false,
+            radius: 50.0,
+            bound: 20.0,
+        };
+        let fell = RobotSummary { fall_tick: Some(400), ..RobotSummary::new() };
+        let diverged = RobotSummary { diverged: Some(crate::control::Divergence { tick: 3, fault }), ..fell };
+        one.summary.robots = vec![fell, RobotSummary { fall_tick: None, ..diverged }];
+        let x = sim_exit(&one).unwrap_err();
+        let x = x.downcast_ref::<Exit>().expect("an Exit");
+        assert!(x.code == EXIT_OSCILLATOR_FAULT && x.message.contains("1 of 2 robots (robot 1 at tick 3)"), "{}", x.message);
         // A safe state not confirmed outranks everything.
         let (c, m) = code(&report(StopReason::BusFault("x".into()), true, true), None);
         assert!(c == EXIT_SAFE_STATE_FAILED && m.contains("no answer"), "{m}");

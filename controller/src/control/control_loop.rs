@@ -4,7 +4,8 @@
 //! tick ([`super::robot_loop`]) → on a bus fault every robot's safe state in the same tick →
 //! [`Plant::advance`] (sim: physics) → wait for the next deadline (paced) or go on at once
 //! (lock-step). An oscillator the generator had to reset (non-finite, or diverging past its
-//! bound) ends the run in that tick as a fault, every robot in its safe state; so does
+//! bound) puts its robot in its safe state in that tick while the other robots go on; when no
+//! robot is left running the run ends in that tick as a fault, every robot safe; so does
 //! [`ControlLoop::end_with_fault`] for faults found outside the loop (the simulation becoming
 //! unstable). [`ControlLoop::finish`] runs the shutdown policy and returns the
 //! [`RunSummary`]. The step allocates nothing (buffers are sized at set-up; errors allocate their
@@ -100,6 +101,8 @@ pub struct ControlLoop<'a> {
     safe_state_tick: Option<u64>,
     /// Oscillator resets the generator had reported when the loop last looked.
     cpg_resets: u64,
+    /// The same per robot.
+    robot_resets: Vec<u64>,
     seq: Option<Sequence<'a>>,
     agents: Vec<Agent>,
     command: Option<&'a SharedCommand>,
@@ -138,6 +141,7 @@ impl<'a> ControlLoop<'a> {
         let joints0 = robots.first().map_or(0, |r| r.plan.map.len());
         let paced = opts.paced || plant.real_time();
         let cpg_resets = generator.faults().oscillator_resets;
+        let robot_resets = (0..n).map(|r| generator.robot_faults(r).0).collect();
         Ok(ControlLoop {
             plant,
             cfg,
@@ -155,6 +159,7 @@ impl<'a> ControlLoop<'a> {
             fault_tick: None,
             safe_state_tick: None,
             cpg_resets,
+            robot_resets,
             seq: None,
             agents: vec![Agent::default(); n],
             command: None,
@@ -531,20 +536,54 @@ impl<'a> ControlLoop<'a> {
     }
 
     /// The generator reset an oscillator since the loop last looked (a state non-finite or
-    /// diverging, see [`crate::cpg::network`]): the run ends in tick `k` as a fault. True then.
+    /// diverging, see [`crate::cpg::network`]). A robot still running whose oscillators were
+    /// reset enters its safe state (`safety.on_bus_fault`) in tick `k` and its summary records
+    /// the divergence; the other robots go on. If no robot would be left running, the run ends
+    /// in tick `k` as a fault (true then). Resets of robots already safe change nothing.
     fn oscillator_fault(&mut self, k: u64) -> bool {
         let f = self.generator.faults();
         if f.oscillator_resets == self.cpg_resets {
             return false;
         }
         self.cpg_resets = f.oscillator_resets;
-        let what = f.last.map_or_else(|| "an oscillator was reset".to_string(), |x| x.to_string());
-        self.fault_all(
-            k,
-            StopReason::OscillatorsDiverged(format!("{what} (tick {k}); the robots are in their safe state")),
-        );
-        self.k += 1;
-        true
+        let (mut diverged, mut running) = (0usize, 0usize);
+        for (r, rl) in self.robots.iter().enumerate() {
+            if !rl.is_safe() {
+                match self.generator.robot_faults(r).0 != self.robot_resets[r] {
+                    true => diverged += 1,
+                    false => running += 1,
+                }
+            }
+        }
+        if diverged > 0 && running == 0 {
+            for (r, seen) in self.robot_resets.iter_mut().enumerate() {
+                *seen = self.generator.robot_faults(r).0;
+            }
+            let what = f.last.map_or_else(|| "an oscillator was reset".to_string(), |x| x.to_string());
+            self.fault_all(
+                k,
+                StopReason::OscillatorsDiverged(format!("{what} (tick {k}); the robots are in their safe state")),
+            );
+            self.k += 1;
+            return true;
+        }
+        let policy = Some(self.cfg.safety.on_bus_fault);
+        for r in 0..self.robots.len() {
+            let (n, last) = self.generator.robot_faults(r);
+            let new = n != self.robot_resets[r];
+            self.robot_resets[r] = n;
+            if !new || self.robots[r].is_safe() {
+                continue;
+            }
+            let rl = &mut self.robots[r];
+            rl.enter_safe(r, k, SafeReason::BusFault, policy, self.plant);
+            if let Some(fault) = last {
+                rl.note_divergence(k, fault);
+            }
+            self.note_safe(r, SafeReason::BusFault);
+            self.fault_tick.get_or_insert(k);
+        }
+        false
     }
 
     /// Every robot still running enters its safe state (`safety.on_bus_fault`) in tick `k`, and

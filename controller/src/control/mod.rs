@@ -73,7 +73,7 @@ pub use plant::{Advance, BusPlant, ImuSource, Plant, PlantError};
 pub use sequence::{Sequence, SequenceConfig};
 #[cfg(feature = "sim")]
 pub use sim_plant::SimPlant;
-pub use summary::{HardwareSummary, JointReport, RobotSummary, RunSummary, SafeStateFailure, StopReason};
+pub use summary::{Divergence, HardwareSummary, JointReport, RobotSummary, RunSummary, SafeStateFailure, StopReason};
 
 /// Errors of the control loop (set-up and run).
 #[derive(Debug, thiserror::Error)]

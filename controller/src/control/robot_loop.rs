@@ -293,6 +293,12 @@ impl RobotLoop {
         }
     }
 
+    /// Records that this robot's oscillators diverged in tick `k` (`fault`, as the generator
+    /// found it) while other robots ran on; its safe state is entered by the caller.
+    pub fn note_divergence(&mut self, k: u64, fault: crate::cpg::network::Fault) {
+        self.summary.diverged.get_or_insert(super::summary::Divergence { tick: k, fault });
+    }
+
     /// Robot `r`'s telemetry row for this tick: oscillator states (into `osc`, one per unit),
     /// style weights, targets, measured joints and sensors.
     pub fn log(

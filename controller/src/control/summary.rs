@@ -141,6 +141,19 @@ pub struct RobotSummary {
     /// The pose estimate from the robot's own sensors against that ground truth (see
     /// [`super::dead_reckoning`]; the error fields NaN without ground truth).
     pub estimate: EstimateSummary,
+    /// This robot's oscillators diverged while others ran on: it entered `safety.on_bus_fault`
+    /// in that tick and the others went on (`None`: no divergence, or it ended the whole run,
+    /// see [`StopReason::OscillatorsDiverged`]).
+    pub diverged: Option<Divergence>,
+}
+
+/// One robot's oscillators diverging in a run with other robots still running.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Divergence {
+    /// Control tick of the fault (the robot's safe state was commanded in the same tick).
+    pub tick: u64,
+    /// What the generator found and reset (robot, oscillator, network time in seconds).
+    pub fault: crate::cpg::network::Fault,
 }
 
 impl RobotSummary {

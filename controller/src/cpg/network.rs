@@ -79,6 +79,8 @@ pub struct Network {
     time_s: f64,
     faults: u64,
     last_fault: Option<Fault>,
+    /// Per robot: faults detected and the most recent one.
+    robot_faults: Vec<(u64, Option<Fault>)>,
 }
 
 /// Derivative of the whole network into `out` (no allocation).
@@ -168,6 +170,7 @@ impl Network {
             time_s: 0.0,
             faults: 0,
             last_fault: None,
+            robot_faults: vec![(0, None); robots],
         }
     }
 
@@ -329,6 +332,12 @@ impl Network {
         self.last_fault
     }
 
+    /// Faults detected so far on robot `robot`'s oscillators, and the most recent of them
+    /// (`(0, None)` for a robot out of range).
+    pub fn robot_faults(&self, robot: usize) -> (u64, Option<Fault>) {
+        self.robot_faults.get(robot).copied().unwrap_or((0, None))
+    }
+
     /// Reset a robot's units to the safe state.
     pub fn reset_robot(&mut self, robot: usize) {
         let r = robot * self.units..((robot + 1) * self.units).min(self.state.len());
@@ -388,7 +397,11 @@ impl Network {
             if let Some((unit, non_finite, radius, bound)) = first {
                 self.reset_robot(r);
                 self.faults += 1;
-                self.last_fault = Some(Fault { robot: r, unit, time_s: self.time_s, non_finite, radius, bound });
+                let fault = Fault { robot: r, unit, time_s: self.time_s, non_finite, radius, bound };
+                self.last_fault = Some(fault);
+                if let Some(rf) = self.robot_faults.get_mut(r) {
+                    *rf = (rf.0 + 1, Some(fault));
+                }
                 resets += 1;
             }
         }
@@ -535,6 +548,9 @@ mod tests {
         assert_eq!(r, 1);
         assert_eq!(net.fault_count(), 1);
         assert_eq!(net.last_fault().unwrap().robot, 1);
+        assert_eq!(net.robot_faults(0), (0, None), "robot 0 is untouched");
+        assert_eq!(net.robot_faults(1).0, 1);
+        assert_eq!(net.robot_faults(1).1.map(|f| f.unit), Some(2));
         assert!(net.last_fault().unwrap().non_finite);
         assert!(net.robot_states(1).iter().all(|s| s.is_finite()));
         assert!(net.robot_states(0).iter().all(|s| s.is_finite() && s.y != c.states[0].y));

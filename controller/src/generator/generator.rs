@@ -364,6 +364,12 @@ impl Generator {
         }
     }
 
+    /// Robot `robot`'s oscillator resets since construction and the most recent one (see
+    /// [`FaultReport`]; `(0, None)` for a robot out of range).
+    pub fn robot_faults(&self, robot: usize) -> (u64, Option<Fault>) {
+        self.net.robot_faults(robot)
+    }
+
     fn apply_frequency(&mut self, r: usize) {
         let beta = self.morph[r].weights();
         let blended: f64 = beta.iter().zip(&self.omega_style).map(|(b, w)| b * w).sum();

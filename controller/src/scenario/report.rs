@@ -41,7 +41,8 @@ impl Report {
 
     /// One robot's walk as JSON: the odometry keys (`distance_m`, `mean_speed_mps`,
     /// `lateral_drift_m`, `heading_change_deg`, …), `falls` (0 or 1: a fallen robot stops),
-    /// `fall_time_s` (`null` if none), tilt, height, the limiter counts and
+    /// `fall_time_s` (`null` if none), tilt, height, the limiter counts,
+    /// `oscillators_diverged` (see [`Report::divergence_json`]) and
     /// `odometry_estimate` (the pose estimate from the robot's own sensors and its error against
     /// the ground truth: `end_error_m`, `end_error_pct_of_distance`, `max_error_m`,
     /// `heading_error_deg`, …).
@@ -63,8 +64,22 @@ impl Report {
             m.insert("min_obstacle_clearance_m".into(), r.behaviour.min_obstacle_clearance_m.into());
             m.insert("min_robot_distance_m".into(), r.behaviour.min_robot_distance_m.into());
             m.insert("odometry_estimate".into(), Self::estimate_json(r));
+            m.insert("oscillators_diverged".into(), Self::divergence_json(r, dt_s));
         }
         v
+    }
+
+    /// A robot's oscillators diverging while others ran on, as JSON: `tick`, `time_s` (control
+    /// time, s) and `what` (the generator's finding); `null` if they did not.
+    pub fn divergence_json(r: &RobotSummary, dt_s: f64) -> serde_json::Value {
+        match r.diverged {
+            None => serde_json::Value::Null,
+            Some(d) => serde_json::json!({
+                "tick": d.tick,
+                "time_s": d.tick as f64 * dt_s,
+                "what": d.fault.to_string(),
+            }),
+        }
     }
 
     /// The robot's pose estimate and its error as JSON (`null` if nothing was estimated, e.g.
@@ -141,6 +156,7 @@ impl Report {
             m.insert("stop".into(), serde_json::to_value(&s.stop).unwrap_or_default());
             m.insert("safe_state_failures".into(), serde_json::to_value(&s.safe_state_failures).unwrap_or_default());
             m.insert("robots_fallen".into(), s.robots.iter().filter(|r| r.fall_tick.is_some()).count().into());
+            m.insert("robots_diverged".into(), s.robots.iter().filter(|r| r.diverged.is_some()).count().into());
             m.insert("cpg".into(), serde_json::to_value(s.cpg).unwrap_or_default());
             m.insert("real_time_factor".into(), s.real_time_factor().into());
             if !s.is_hardware() {
@@ -225,6 +241,12 @@ impl Report {
         let o = &r.odometry;
         let mut fall =
             r.fall_tick.map_or_else(|| "no fall".to_string(), |k| format!("FELL at {:.2} s", k as f64 * s.dt_s));
+        if let Some(d) = r.diverged {
+            fall = format!(
+                "{fall}, oscillators DIVERGED at {:.2} s (held in safety.on_bus_fault, the others went on)",
+                d.tick as f64 * s.dt_s
+            );
+        }
         if let Some(at) = r.behaviour.arrived_s {
             let [x, y] = o.end_xy_m;
             fall = format!("{fall}, arrived at {at:.1} s, ends at ({x:.2}, {y:.2}) m");

@@ -32,6 +32,16 @@
 //!    published in the last [`HOLD_HISTORY_S`] seconds, as the Dynamixel backend's hold writes it,
 //!    and unchanged since.
 //!
+//! **A simulation gone unstable** (MuJoCo's `Nan, Inf or huge value in QACC … The simulation
+//! is unstable` warning during step 3, after which MuJoCo has reset the world's state): the
+//! twin no longer has a robot to report, so in that same physics tick it stops the physics,
+//! keeps publishing the last values from before the warning, and puts the chain in the control
+//! config's `safety.on_bus_fault` state — `hold`: every servo with torque keeps it, its goal
+//! set to the present position it last published; `torque_off`: every servo's torque off — and
+//! keeps it there against the host's writes on every later exchange ([`Twin::unstable`]).
+//! [`Twin::run`] ends then with [`StopReason::SimulationUnstable`] (`emulate --physics` exits
+//! with status 8), `fault_tick` and `safe_state_tick` being that physics tick.
+//!
 //! The values published in step 1 belong to the wall-clock time of that tick, so a client sees
 //! the robot as it is now, and a goal written during a tick acts from the next one: the bus
 //! itself is the servo latency (the scene's `servo.latency_ticks` is set to 0 for the twin).
@@ -76,7 +86,7 @@ use super::{build, Report, ScenarioError};
 use crate::control::clock::{LoopClock, TimingStats};
 use crate::control::odometry::Odometry;
 use crate::control::stall_watch::{MachineStalls, StallWatch};
-use crate::control::{ControlConfig, RobotSummary, RunSummary, StopReason};
+use crate::control::{ControlConfig, RobotSummary, RunSummary, SafePolicy, StopReason};
 
 /// Supply voltage the twin reports (OpenCR voltage register; the servos' Present Input
 /// Voltage stays at their 12.0 V default), V.
@@ -208,9 +218,39 @@ pub struct TwinJoint {
     pub actuator_force_nm: f64,
 }
 
+/// The simulation became unstable (see the module docs): when, what MuJoCo said, and the safe
+/// state the twin put the chain in.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct Unstable {
+    /// Physics tick (of [`World::ticks`]) whose step raised the warning; the physics stopped
+    /// there.
+    pub tick: u64,
+    /// Simulated time of that tick, s since the physics started.
+    pub time_s: f64,
+    /// MuJoCo's warning.
+    pub warning: String,
+    /// The safe state the chain was put in (the control config's `safety.on_bus_fault`).
+    #[serde(serialize_with = "policy_name")]
+    pub safe_state: SafePolicy,
+}
+
+/// The config value of `p`: `hold`, `torque_off`.
+fn policy_str(p: SafePolicy) -> &'static str {
+    match p {
+        SafePolicy::Hold => "hold",
+        SafePolicy::TorqueOff => "torque_off",
+    }
+}
+
+fn policy_name<S: serde::Serializer>(p: &SafePolicy, s: S) -> Result<S::Ok, S::Error> {
+    s.serialize_str(policy_str(*p))
+}
+
 /// What only the twin sees (the `twin` key of `emulate --physics --json`).
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct TwinReport {
+    /// The simulation became unstable and the twin stopped it (`null`: it did not).
+    pub sim_unstable: Option<Unstable>,
     /// The ground-truth fall criterion (`safety.max_tilt_rad` exceeded for as long as the host
     /// needs to see it in `safety.fall_ticks` consecutive readings; see the module docs) was
     /// first met in this physics tick.
@@ -271,6 +311,11 @@ pub struct Twin {
     wall_s: Option<f64>,
     loop_priority: Option<i32>,
     machine: Option<MachineStalls>,
+    /// The control config's `safety.on_bus_fault`: the chain's state if the simulation goes
+    /// unstable.
+    on_fault: SafePolicy,
+    /// The simulation went unstable: the physics has stopped (module docs).
+    unstable: Option<Unstable>,
 }
 
 impl std::fmt::Debug for Twin {
@@ -422,6 +467,8 @@ impl Twin {
             wall_s: None,
             loop_priority: opts.loop_priority,
             machine: None,
+            on_fault: cfg.safety.on_bus_fault,
+            unstable: None,
         };
         twin.sense();
         // Held until the host turns torque on: limp in the sim is irrelevant while frozen, but
@@ -488,6 +535,11 @@ impl Twin {
     pub fn step(&mut self) -> Result<(), TwinError> {
         self.exchange();
         self.exchanges += 1;
+        if self.unstable.is_some() {
+            // The physics stopped: the chain stays in its safe state whatever the host writes.
+            self.hold_safe_state();
+            return Ok(());
+        }
         let any = self.torque.iter().any(|&t| t);
         if self.physics_start.is_none() {
             if !any {
@@ -513,10 +565,55 @@ impl Twin {
             self.targets[i] = JointCommand { position: q };
         }
         self.world.bus(0)?.write_targets(&self.targets).map_err(|e| TwinError::Sim(e.to_string()))?;
+        let unstable_before = synergait_sim::mujoco_log::instabilities();
         self.hooks.tick(&mut self.world).map_err(|e| TwinError::Sim(e.to_string()))?;
+        if synergait_sim::mujoco_log::instabilities() > unstable_before {
+            self.go_unstable();
+            return Ok(());
+        }
         self.sense();
         self.ground_truth();
         Ok(())
+    }
+
+    /// The simulation became unstable in the physics step just done (see the module docs):
+    /// nothing of that step is published, and the chain enters `safety.on_bus_fault` now.
+    fn go_unstable(&mut self) {
+        let started = self.physics_start.map_or(0.0, |_| self.world.time());
+        self.unstable = Some(Unstable {
+            tick: self.world.ticks(),
+            time_s: started,
+            warning: synergait_sim::mujoco_log::last_instability(),
+            safe_state: self.on_fault,
+        });
+        self.hold_safe_state();
+        self.safe_seen = Some(SafeSeen {
+            kind: match self.on_fault {
+                SafePolicy::Hold => SafeKind::Hold,
+                SafePolicy::TorqueOff => SafeKind::TorqueOff,
+            },
+            tick: self.world.ticks(),
+        });
+    }
+
+    /// The chain in the safe state of an unstable simulation: `hold` sets every servo's goal
+    /// to the present position it last published (servos without torque stay so), `torque_off`
+    /// switches every servo's torque off. One short lock; no allocation.
+    fn hold_safe_state(&mut self) {
+        let mut chain = self.emulator.chain();
+        for (l, p) in self.links.iter().zip(&self.present) {
+            let Some(s) = chain.servo_mut(l.id) else { continue };
+            match self.on_fault {
+                SafePolicy::Hold => s.apply_write(addr::GOAL_POSITION, &p.ticks.to_le_bytes()),
+                SafePolicy::TorqueOff => s.apply_write(addr::TORQUE_ENABLE, &[0]),
+            }
+        }
+    }
+
+    /// The simulation became unstable and the twin stopped it (see the module docs); `None`
+    /// while the physics is sound.
+    pub fn unstable(&self) -> Option<&Unstable> {
+        self.unstable.as_ref()
     }
 
     /// Runs [`Twin::step`] on absolute wall-clock deadlines, one control period apart, until
@@ -546,6 +643,14 @@ impl Twin {
             }
             self.step()?;
             k += 1;
+            if let Some(u) = &self.unstable {
+                break StopReason::SimulationUnstable(format!(
+                    "{} (MuJoCo reset the simulation's state; the twin stopped the physics and put the servos in \
+                     safety.on_bus_fault = {})",
+                    u.warning,
+                    policy_str(u.safe_state)
+                ));
+            }
             clock.wait();
         };
         self.timing = Some(clock.stats());
@@ -571,9 +676,9 @@ impl Twin {
             dt_s: dt,
             time_s: self.world.time(),
             wall_time_s: wall,
+            fault_tick: self.unstable.as_ref().map(|u| u.tick),
+            safe_state_tick: self.unstable.as_ref().map(|u| u.tick),
             stop,
-            fault_tick: None,
-            safe_state_tick: None,
             cpg: Default::default(),
             safe_state_failures: Vec::new(),
             robots: vec![robot],
@@ -740,6 +845,7 @@ impl Twin {
             _ => None,
         };
         TwinReport {
+            sim_unstable: self.unstable.clone(),
             fall_criterion_tick: fall,
             safe_state: self.safe_seen,
             safe_state_after_fall_s: after_s,
