@@ -283,7 +283,11 @@ mod tests {
         one.summary.robots = vec![fell, RobotSummary { fall_tick: None, ..diverged }];
         let x = sim_exit(&one).unwrap_err();
         let x = x.downcast_ref::<Exit>().expect("an Exit");
-        assert!(x.code == EXIT_OSCILLATOR_FAULT && x.message.contains("1 of 2 robots (robot 1 at tick 3)"), "{}", x.message);
+        assert!(
+            x.code == EXIT_OSCILLATOR_FAULT && x.message.contains("1 of 2 robots (robot 1 at tick 3)"),
+            "{}",
+            x.message
+        );
         // A safe state not confirmed outranks everything.
         let (c, m) = code(&report(StopReason::BusFault("x".into()), true, true), None);
         assert!(c == EXIT_SAFE_STATE_FAILED && m.contains("no answer"), "{m}");
