@@ -129,6 +129,7 @@ fn an_unstable_twin_holds_its_servos_in_the_same_physics_step_and_keeps_them_hel
     assert!(u.warning.contains("Nan, Inf or huge value"), "{}", u.warning);
     assert_eq!(u.safe_state, SafePolicy::Hold);
     assert_eq!(u.tick, twin.world().ticks(), "the physics stopped in the step that warned");
+    assert!((u.time_s - u.tick as f64 * twin.world().control_dt()).abs() < 1e-12 && u.tick > 0, "{u:?}");
     let r = twin.twin_report();
     let seen = r.safe_state.expect("the servos are in a safe state");
     assert_eq!(seen.tick, u.tick, "in the same physics step: {seen:?}");

@@ -579,10 +579,11 @@ impl Twin {
     /// The simulation became unstable in the physics step just done (see the module docs):
     /// nothing of that step is published, and the chain enters `safety.on_bus_fault` now.
     fn go_unstable(&mut self) {
-        let started = self.physics_start.map_or(0.0, |_| self.world.time());
+        // MuJoCo's reset has set the world's clock back; physics ticks still count.
+        let tick = self.world.ticks();
         self.unstable = Some(Unstable {
-            tick: self.world.ticks(),
-            time_s: started,
+            tick,
+            time_s: tick as f64 * self.world.control_dt(),
             warning: synergait_sim::mujoco_log::last_instability(),
             safe_state: self.on_fault,
         });
