@@ -32,6 +32,7 @@ use serde::Deserialize;
 use firmware_bridge::sensors::{wrap_angle, yaw_of};
 
 use super::command::{CommandConfig, VelocityCommand};
+use super::command_hold::CommandHold;
 use super::navigation::{period_of, NavigationConfig, Navigator, Surroundings};
 use super::pose::{Agent, Obstacle, VelocityEstimate};
 use super::sense::Sense;
@@ -241,6 +242,7 @@ pub struct BehaviourReport {
 pub struct Behaviour {
     heading: HeadingConfig,
     command: CommandConfig,
+    hold: CommandHold,
     plan: Resolved,
     next: usize,
     base_style: usize,
@@ -327,6 +329,7 @@ impl Behaviour {
         let b = Behaviour {
             heading: cfg.heading.clone(),
             command: cfg.command.clone(),
+            hold: CommandHold::new(&cfg.command.hold),
             plan,
             next: 0,
             base_style: start,
@@ -700,11 +703,19 @@ impl Behaviour {
             self.dance(r, p, generator);
         }
         let drive = self.drive;
+        let mut held = None;
         let u = match drive {
             Drive::Heading => self.heading_turn(sense, gait_on),
             Drive::Navigate => self.navigate(r, t, dt, gait_on, sense, generator),
-            Drive::Command(c) => Some(self.command_turn(c, generator.omega0(r))),
+            Drive::Command(c) => {
+                let (u, c) = self.command_turn(c, dt, gait_on, sense, generator.omega0(r));
+                held = Some(c);
+                Some(u)
+            }
         };
+        if held.is_none() {
+            self.hold.reset();
+        }
         if dt > 0.0 {
             let step = if self.fade_s > 0.0 { dt / self.fade_s } else { 1.0 };
             let target = if self.walk { 1.0 } else { 0.0 };
@@ -713,8 +724,8 @@ impl Behaviour {
         let Some(u) = u else {
             return;
         };
-        match drive {
-            Drive::Command(c) => self.command_weights(c),
+        match held {
+            Some(c) => self.command_weights(c),
             _ => {
                 self.weights.iter_mut().for_each(|w| *w = 0.0);
                 match near {
@@ -734,8 +745,8 @@ impl Behaviour {
         };
         let turn = if u > 0.0 { left } else { right };
         // A command without forward speed turns on the spot (if the model has those styles).
-        let spot = match drive {
-            Drive::Command(c) => {
+        let spot = match held {
+            Some(c) => {
                 let s = if u > 0.0 { self.plan.spot_left } else { self.plan.spot_right };
                 s.map(|s| (s, self.command.spot_share(c.vx)))
             }
@@ -862,12 +873,24 @@ impl Behaviour {
         Some(steer.turn)
     }
 
-    /// A velocity command's turn blend (and walk or stand).
-    fn command_turn(&mut self, c: VelocityCommand, omega0: f64) -> f64 {
+    /// A velocity command's turn blend (and walk or stand), and the command the style blend is
+    /// set for: `c` with the hold's forward speed ([`super::command_hold`]; the heading hold adds
+    /// to the turn blend). The heading is the loop's pose estimate, else the IMU yaw.
+    fn command_turn(
+        &mut self,
+        c: VelocityCommand,
+        dt: f64,
+        gait_on: bool,
+        sense: &Sense,
+        omega0: f64,
+    ) -> (f64, VelocityCommand) {
         self.walk = !self.command.stands(c);
+        let yaw = sense.pose.map(|p| p.yaw).or_else(|| sense.imu.as_ref().map(|i| yaw_of(&i.quat)));
+        let walking = gait_on && self.walk;
+        let h = self.hold.step(dt, c, self.command.max_forward_mps, walking, yaw, sense.velocity);
         let w = self.nav.omega_max(period_of(omega0));
         let max = self.nav.config().max_blend;
-        (c.wz / w).clamp(-max, max)
+        ((c.wz / w + h.turn).clamp(-max, max), VelocityCommand { vx: h.vx, ..c })
     }
 
     /// The blend for command `c` before the turn: the straight styles for the forward speed,

@@ -26,11 +26,17 @@
 //! `±max_lateral_mps` and `±max_turn_rad_s` and counted; in a config file they are refused naming
 //! the key.
 //!
+//! - **hold** (`[behaviour.command.hold]`, [`super::command_hold`]): the turn rate is held as a
+//!   yaw rate on the robot's heading estimate (`wz = 0` keeps the heading), and forward speed
+//!   lost to drift is stepped back.
+//!
 //! Units: m/s, rad/s.
 
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 
 use serde::Deserialize;
+
+use super::command_hold::HoldConfig;
 
 /// `[behaviour.command]`.
 #[derive(Debug, Clone, PartialEq, Deserialize)]
@@ -70,6 +76,8 @@ pub struct CommandConfig {
     pub spot_left_style: String,
     /// The style turning right on the spot (used if the model has it).
     pub spot_right_style: String,
+    /// Heading and forward-speed hold under a command (`[behaviour.command.hold]`).
+    pub hold: HoldConfig,
 }
 
 impl Default for CommandConfig {
@@ -92,6 +100,7 @@ impl Default for CommandConfig {
             side_right_mps: 0.06,
             spot_left_style: "spot_left".into(),
             spot_right_style: "spot_right".into(),
+            hold: HoldConfig::default(),
         }
     }
 }
@@ -129,7 +138,7 @@ impl CommandConfig {
                 format!("expected > straight_mps = {}, found {}", self.straight_mps, self.fast_mps),
             ));
         }
-        Ok(())
+        self.hold.validate()
     }
 
     /// Checks a command given in a file under `key`: `Err((key, reason))` if outside the limits.

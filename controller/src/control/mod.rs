@@ -9,7 +9,8 @@
 //!    the ground truth, into [`sense::Sense::pose`]; [`odometry`]: distance, speed, drift,
 //!    heading change, turning radius from the base pose, and the estimate's error.
 //! 4. [`behaviour`]: timed style changes and what steers by morphing: heading hold, goals with
-//!    avoidance ([`navigation`], eq. 13–16) and velocity commands ([`command`]).
+//!    avoidance ([`navigation`], eq. 13–16) and velocity commands ([`command`]; [`command_hold`]:
+//!    their heading and forward speed held on the robot's own estimate).
 //! 5. [`feedback`]: sensory feedback on the gait (phase resetting from foot contacts; [`torso`]:
 //!    the torso against the gait's nominal; [`stability_stop`]: pause and stand on a large error;
 //!    [`balance`]: gyro-rate balance; posture feedback onto the standing legs; [`capture_point`]:
@@ -37,6 +38,7 @@ pub mod behaviour;
 pub mod capture_point;
 pub mod clock;
 pub mod command;
+pub mod command_hold;
 pub mod config;
 pub mod control_loop;
 pub mod dead_reckoning;
