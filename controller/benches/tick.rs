@@ -91,7 +91,7 @@ fn status(c: &mut Criterion) {
         t_s: 1.0,
         phase: None,
         style: Some((0, 1.0)),
-        cmd: Some([0.1, 0.2]),
+        cmd: Some([0.1, 0.0, 0.2]),
         tilt_rad: Some(0.02),
         bus_errors: 0,
         overruns: 0,

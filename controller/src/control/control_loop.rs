@@ -425,7 +425,7 @@ impl<'a> ControlLoop<'a> {
             style,
             cmd: self.command.map(|c| {
                 let (_, v) = c.get();
-                [v.vx, v.wz]
+                [v.vx, v.vy, v.wz]
             }),
             tilt_rad: self.robots.first().and_then(RobotLoop::tilt),
             bus_errors: h.map_or(0, |h| h.crc_errors + h.missed_replies + h.board_missed),

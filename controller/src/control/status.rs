@@ -18,8 +18,9 @@ pub struct StatusSnapshot {
     pub phase: Option<Phase>,
     /// Robot 0's dominant style (index into the model's styles) and its weight β, 0..=1.
     pub style: Option<(usize, f64)>,
-    /// The velocity command `[vx m/s, wz rad/s]` (`None` without a command source).
-    pub cmd: Option<[f64; 2]>,
+    /// The velocity command `[vx m/s, vy m/s (+ = left), wz rad/s (+ = left)]` (`None` without a
+    /// command source).
+    pub cmd: Option<[f64; 3]>,
     /// Robot 0's torso tilt from vertical, rad (`None` without an IMU).
     pub tilt_rad: Option<f64>,
     /// Bus errors so far: bad CRCs, missed servo replies and missed board replies.
@@ -36,7 +37,7 @@ const NONE: u64 = u64::MAX;
 pub struct LiveStatus {
     /// Seqlock counter: odd while a snapshot is written, 0 before the first.
     seq: AtomicU64,
-    fields: [AtomicU64; 9],
+    fields: [AtomicU64; 10],
 }
 
 impl Default for LiveStatus {
@@ -61,6 +62,7 @@ impl LiveStatus {
             f64_or(s.style.map(|(_, w)| w)),
             f64_or(s.cmd.map(|c| c[0])),
             f64_or(s.cmd.map(|c| c[1])),
+            f64_or(s.cmd.map(|c| c[2])),
             f64_or(s.tilt_rad),
             s.bus_errors,
             s.overruns,
@@ -86,7 +88,7 @@ impl LiveStatus {
                 std::hint::spin_loop();
                 continue;
             }
-            let v: [u64; 9] = std::array::from_fn(|i| self.fields[i].load(Ordering::Relaxed));
+            let v: [u64; 10] = std::array::from_fn(|i| self.fields[i].load(Ordering::Relaxed));
             fence(Ordering::Acquire);
             if self.seq.load(Ordering::Relaxed) != before {
                 continue;
@@ -96,18 +98,22 @@ impl LiveStatus {
                 t_s: f64::from_bits(v[0]),
                 phase: (v[1] != NONE).then(|| PHASES.get(v[1] as usize).copied()).flatten(),
                 style: (v[2] != NONE).then(|| (v[2] as usize, f(v[3]).unwrap_or(f64::NAN))),
-                cmd: f(v[4]).zip(f(v[5])).map(|(a, b)| [a, b]),
-                tilt_rad: f(v[6]),
-                bus_errors: v[7],
-                overruns: v[8],
+                cmd: match (f(v[4]), f(v[5]), f(v[6])) {
+                    (Some(a), Some(b), Some(c)) => Some([a, b, c]),
+                    _ => None,
+                },
+                tilt_rad: f(v[7]),
+                bus_errors: v[8],
+                overruns: v[9],
             });
         }
     }
 }
 
 impl StatusSnapshot {
-    /// The status line, e.g. `t 12.3 s  walk  style straight 1.00  cmd 0.10 m/s +0.30 rad/s
-    /// tilt 2.1°  bus errors 0  overruns 0`; `styles` names the model's styles.
+    /// The status line, e.g. `t 12.3 s  walk  style straight 1.00  cmd 0.10 m/s +0.02 m/s
+    /// +0.30 rad/s  tilt 2.1°  bus errors 0  overruns 0` (the command: forward, sideways + =
+    /// left, turn + = left); `styles` names the model's styles.
     pub fn line(&self, styles: &[String]) -> String {
         let mut s = format!("t {:.1} s", self.t_s);
         if let Some(p) = self.phase {
@@ -118,7 +124,7 @@ impl StatusSnapshot {
             s += &format!("  style {name} {w:.2}");
         }
         match self.cmd {
-            Some([vx, wz]) => s += &format!("  cmd {vx:.2} m/s {wz:+.2} rad/s"),
+            Some([vx, vy, wz]) => s += &format!("  cmd {vx:.2} m/s {vy:+.2} m/s {wz:+.2} rad/s"),
             None => s += "  cmd -",
         }
         match self.tilt_rad {
@@ -139,7 +145,7 @@ mod tests {
             t_s: k as f64 * 0.008,
             phase: Some(PHASES[(k % 6) as usize]),
             style: Some(((k % 5) as usize, (k % 100) as f64 / 100.0)),
-            cmd: k.is_multiple_of(2).then_some([0.1, -0.3]),
+            cmd: k.is_multiple_of(2).then_some([0.1, (k % 7) as f64 * 0.01, -0.3]),
             tilt_rad: (!k.is_multiple_of(3)).then_some(0.05),
             bus_errors: k / 7,
             overruns: k / 11,
@@ -186,14 +192,14 @@ mod tests {
             t_s: 12.34,
             phase: Some(Phase::Walking),
             style: Some((1, 0.5)),
-            cmd: Some([0.1, 0.3]),
+            cmd: Some([0.1, -0.02, 0.3]),
             tilt_rad: Some(2f64.to_radians()),
             bus_errors: 3,
             overruns: 1,
         };
         assert_eq!(
             s.line(&styles),
-            "t 12.3 s  walk  style left 0.50  cmd 0.10 m/s +0.30 rad/s  tilt 2.0°  bus errors 3  overruns 1"
+            "t 12.3 s  walk  style left 0.50  cmd 0.10 m/s -0.02 m/s +0.30 rad/s  tilt 2.0°  bus errors 3  overruns 1"
         );
         let bare = StatusSnapshot { phase: None, style: None, cmd: None, tilt_rad: None, ..s };
         assert_eq!(bare.line(&styles), "t 12.3 s  cmd -  tilt -  bus errors 3  overruns 1");

@@ -11,7 +11,7 @@
 //! | `contacts` | `left`, `right`: `in_contact`, `points`, `force` (N, world frame) |
 //! | `oscillators` | `y[]`, `v[]` (the units' van der Pol states) |
 //! | `styles` | `name[]`, `weight[]` (morph weights β) |
-//! | `command` | `vx` (m/s), `wz` (rad/s), `heading_goal_rad` |
+//! | `command` | `vx` (m/s), `vy` (m/s, + = left), `wz` (rad/s, + = left), `heading_goal_rad` |
 //! | `base_pose` | `position` (m), `orientation`, `linear_velocity` (m/s), `angular_velocity` (rad/s), world frame (simulation only) |
 //! | `board` | `gyro`, `accel` (torso frame), `buttons`, `voltage_v`, `age_s` (hardware with a sensor board) |
 //! | `loop` | `mode`, `period_s`, `work_s`, `late_s` (the previous tick), `overruns`, `dropped_frames`, `hardware_error_any` |
@@ -125,8 +125,8 @@ pub fn encode(
         )?,
         "command" => serde_json::to_writer(
             w,
-            &json!({"tick": tick, "t": t, "vx": f.command.map(|c| c[0]), "wz": f.command.map(|c| c[1]),
-                    "heading_goal_rad": f.heading_goal_rad}),
+            &json!({"tick": tick, "t": t, "vx": f.command.map(|c| c[0]), "vy": f.command.map(|c| c[1]),
+                    "wz": f.command.map(|c| c[2]), "heading_goal_rad": f.heading_goal_rad}),
         )?,
         "base_pose" => {
             let Some(b) = f.base else { return Ok(false) };
@@ -220,6 +220,7 @@ pub fn schema(name: &str) -> serde_json::Value {
         }
         "command" => {
             add("vx", num("commanded forward speed, m/s"));
+            add("vy", num("commanded sideways speed, m/s, + = left"));
             add("wz", num("commanded turn rate, rad/s, + = left"));
             add("heading_goal_rad", num("heading goal, rad from the start heading, + = left"));
         }

@@ -9,7 +9,9 @@
 //! `effort_<joint>` (N·m, or the motor current in A where the bus reports current),
 //! `temp_<joint>` (°C), `hwerr_<joint>` (the servo's hardware-error bits) per bus joint, and
 //! `accel_x..accel_z` (IMU specific force, m/s², torso frame) and `voltage_v` (the board's
-//! supply). Missing readings (hardware has no ground truth; no board) are written as `nan`.
+//! supply), and last the velocity command the robot follows: `cmd_vx` (forward, m/s), `cmd_vy`
+//! (sideways, m/s, + = left), `cmd_wz` (turn rate, rad/s, + = left). Missing readings (hardware
+//! has no ground truth; no board; no command) are written as `nan`.
 //!
 //! The file holds only whole lines, and it is flushed at least once per second of run time and
 //! when the run ends, so a killed run loses at most the last second.
@@ -99,6 +101,9 @@ pub fn columns(units: usize, styles: &[String], joints: &[String]) -> Vec<Column
         c.push((format!("accel_{a}"), "m/s^2", format!("IMU specific force {a}, torso frame")));
     }
     c.push(("voltage_v".into(), "V", "sensor board supply".into()));
+    c.push(("cmd_vx".into(), "m/s", "commanded forward speed".into()));
+    c.push(("cmd_vy".into(), "m/s", "commanded sideways speed, + = left".into()));
+    c.push(("cmd_wz".into(), "rad/s", "commanded turn rate, + = left".into()));
     c
 }
 
@@ -215,6 +220,10 @@ impl Csv {
             num(o, x, 4)?;
         }
         num(o, r.sense.board.map_or(nan, |b| b.voltage_v), 2)?;
+        let c = r.command.map_or([nan; 3], |c| [c.vx, c.vy, c.wz]);
+        for &x in &c {
+            num(o, x, 4)?;
+        }
         o.push(b'\n');
         self.out.write_all(o)?;
         Ok(())
@@ -229,6 +238,7 @@ impl Csv {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::control::command::VelocityCommand;
     use crate::control::safety::Mode;
     use crate::control::sense::Sense;
     use crate::control::telemetry::Telemetry;
@@ -276,7 +286,7 @@ mod tests {
             targets: &targets,
             measured: &measured,
             sense: &sense,
-            command: None,
+            command: (tick % 2 == 0).then_some(VelocityCommand { vx: 0.1, vy: -0.02, wz: 0.3 }),
             heading_goal_rad: None,
         };
         // 0.008 s ticks: nothing reaches the file before a second of run time has passed.
@@ -302,5 +312,11 @@ mod tests {
         assert_eq!(names.join(","), t.lines().next().unwrap());
         assert!(units.contains("\ntarget_a,rad,"), "{units}");
         assert!(units.contains("\ngyro_x,rad/s,"), "{units}");
+        // The command's three parts close each row (missing: nan), with their units.
+        assert!(t.lines().next().unwrap().ends_with(",cmd_vx,cmd_vy,cmd_wz"));
+        assert!(t.lines().nth(1).unwrap().ends_with(",0.1000,-0.0200,0.3000"), "{}", t.lines().nth(1).unwrap());
+        assert!(t.lines().nth(2).unwrap().ends_with(",nan,nan,nan"));
+        assert!(units.contains("\ncmd_vy,m/s,"), "{units}");
+        assert!(units.contains("\ncmd_wz,rad/s,"), "{units}");
     }
 }

@@ -48,8 +48,9 @@ pub struct Frame {
     pub base: Option<BaseState>,
     /// The sensor board (hardware with a board).
     pub board: Option<BoardReading>,
-    /// The velocity command followed, `[vx m/s, wz rad/s]`, if any.
-    pub command: Option<[f64; 2]>,
+    /// The velocity command followed, `[vx m/s, vy m/s (+ = left), wz rad/s (+ = left)]`, if
+    /// any.
+    pub command: Option<[f64; 3]>,
     /// The heading goal, rad from the start heading (+ = left), if it holds one.
     pub heading_goal_rad: Option<f64>,
     /// The loop's timing of the previous tick.
@@ -116,7 +117,7 @@ impl Frame {
         self.contacts = r.sense.contacts;
         self.base = r.sense.base;
         self.board = r.sense.board;
-        self.command = r.command.map(|c| [c.vx, c.wz]);
+        self.command = r.command.map(|c| [c.vx, c.vy, c.wz]);
         self.heading_goal_rad = r.heading_goal_rad;
         self.timing = timing;
     }
