@@ -1,7 +1,9 @@
 //! The omnidirectional gait in MuJoCo (`config/models/op3-omni.toml`): velocity commands with a
 //! sideways part step sideways in the commanded direction, and a turn command without forward
 //! speed turns on the spot, all without a fall; the command line takes `T=VX,VY,WZ` and names
-//! bad input, and a model without the sideways styles refuses a sideways command.
+//! bad input, and a model without the sideways styles refuses a sideways command. A command's
+//! heading is held (`[behaviour.command.hold]`): sideways stepping keeps the heading it started
+//! with, and telemetry records the sideways part.
 
 use std::process::Command;
 
@@ -91,4 +93,46 @@ fn a_live_sideways_command_without_sideways_styles_is_dropped_and_counted() {
     let (clamped, side) = run(Some(OMNI));
     assert_eq!(clamped, 0);
     assert!(side > 0.15, "the omnidirectional model steps left: {side:.3} m");
+}
+
+#[test]
+fn sideways_with_the_heading_hold_keeps_the_heading() {
+    // 16 s at the full sideways speed each way, on the shipped servo model. Measured with
+    // `[behaviour.command.hold] enabled = false`: −11° and +12° (over 30 s: −28° and +24°, and
+    // about ±100° on the xm430 model); with the hold +2° both ways.
+    let run = |vy: f64| {
+        let mut s = synergait_system_tests::scenario(20.0).velocity_at(4.0, 0.0, vy, 0.0);
+        s.model = Some(root().join(OMNI));
+        let r = synergait_system_tests::simulate(&s).unwrap().robots.remove(0);
+        assert!(r.fall_tick.is_none(), "fell stepping sideways at {vy} m/s");
+        (r.odometry.lateral_drift_m, r.odometry.max_heading_change_deg)
+    };
+    let (left, hl) = run(0.09);
+    let (right, hr) = run(-0.09);
+    assert!(hl.abs() < 5.0 && hr.abs() < 5.0, "heading held within 5°: {hl:.1}°, {hr:.1}°");
+    // Still a sideways walk: 0.09 m/s for 16 s, a shortened 0.06 m/s.
+    assert!(left > 0.96 && right < -0.96, "sideways: {left:.2} m, {right:.2} m");
+}
+
+#[test]
+fn telemetry_records_the_sideways_part_of_a_command() {
+    let dir = tempfile::tempdir().unwrap();
+    let log = dir.path().join("run.csv");
+    let o = Command::new(BIN)
+        .args(["sim", "--model", OMNI, "--duration", "1", "--cmd-at", "0.5=0,-0.03,0.1", "--log"])
+        .arg(&log)
+        .current_dir(root())
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let text = std::fs::read_to_string(&log).unwrap();
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let col = |name: &str| header.iter().position(|&h| h == name).unwrap_or_else(|| panic!("no column {name}"));
+    let (vx, vy, wz) = (col("cmd_vx"), col("cmd_vy"), col("cmd_wz"));
+    let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
+    let last = rows.last().unwrap();
+    assert_eq!((last[vx], last[vy], last[wz]), ("0.0000", "-0.0300", "0.1000"), "the command after 0.5 s");
+    let units = std::fs::read_to_string(dir.path().join("run.csv.units")).unwrap();
+    assert!(units.contains("\ncmd_vy,m/s,"), "{units}");
 }

@@ -253,3 +253,26 @@ pub fn schema(name: &str) -> serde_json::Value {
     }
     json!({"title": format!("synergait.{name}"), "type": "object", "properties": p})
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_command_channel_carries_all_three_parts_with_units() {
+        let f = Frame { command: Some([0.1, -0.02, 0.3]), heading_goal_rad: None, ..Frame::default() };
+        let c = CHANNELS.iter().position(|&n| n == "command").unwrap();
+        let mut out = Vec::new();
+        assert!(encode(c, &f, &[], &[], 0, &mut out).unwrap());
+        let v: serde_json::Value = serde_json::from_slice(&out).unwrap();
+        assert_eq!((v["vx"].as_f64(), v["vy"].as_f64(), v["wz"].as_f64()), (Some(0.1), Some(-0.02), Some(0.3)));
+        // No command: the parts are null.
+        let none = Frame::default();
+        assert!(encode(c, &none, &[], &[], 0, &mut out).unwrap());
+        let v: serde_json::Value = serde_json::from_slice(&out).unwrap();
+        assert!(v["vy"].is_null(), "{v}");
+        let schema = schema("command");
+        let vy = schema["properties"]["vy"]["description"].as_str().unwrap();
+        assert!(vy.contains("m/s") && vy.contains("sideways"), "{vy}");
+    }
+}
