@@ -286,7 +286,7 @@ mod tests {
             targets: &targets,
             measured: &measured,
             sense: &sense,
-            command: (tick % 2 == 0).then_some(VelocityCommand { vx: 0.1, vy: -0.02, wz: 0.3 }),
+            command: tick.is_multiple_of(2).then_some(VelocityCommand { vx: 0.1, vy: -0.02, wz: 0.3 }),
             heading_goal_rad: None,
         };
         // 0.008 s ticks: nothing reaches the file before a second of run time has passed.
