@@ -399,6 +399,9 @@ mod tests {
         assert_eq!(c.validate().unwrap_err().0, "behaviour.command.max_turn_rad_s");
         let c = CommandConfig { fast_mps: 0.1, ..CommandConfig::default() };
         assert_eq!(c.validate().unwrap_err().0, "behaviour.command.fast_mps");
+        let hold = HoldConfig { heading_gain: -1.0, ..HoldConfig::default() };
+        let c = CommandConfig { hold, ..CommandConfig::default() };
+        assert_eq!(c.validate().unwrap_err().0, "behaviour.command.hold.heading_gain");
         assert!(CommandConfig::default().validate().is_ok());
     }
 }
