@@ -122,12 +122,14 @@ pub struct StepAdjust {
     shift: [[f64; 2]; 2],
     tilt: [[f64; 2]; 2],
     cp: [f64; 2],
+    /// Per leg (outward, inward) sideways limits replacing `max_m`/`max_inward_m`, m.
+    lateral: Option<[[f64; 2]; 2]>,
 }
 
 impl StepAdjust {
     /// Step adjustment as `cfg` says.
     pub fn new(cfg: &StepConfig) -> Self {
-        Self { cfg: *cfg, shift: [[0.0; 2]; 2], tilt: [[0.0; 2]; 2], cp: [0.0; 2] }
+        Self { cfg: *cfg, shift: [[0.0; 2]; 2], tilt: [[0.0; 2]; 2], cp: [0.0; 2], lateral: None }
     }
 
     /// The capture-point error of the last update beyond the deadband, m (x forward, y left).
@@ -138,6 +140,12 @@ impl StepAdjust {
     /// The feet's present shifts, m, (right, left) × (x, y).
     pub fn shifts(&self) -> [[f64; 2]; 2] {
         self.shift
+    }
+
+    /// Replaces (Some) or restores (None) the sideways limits per leg (right, left) as
+    /// (outward, inward), m: a push recovery ([`super::recovery`]) widens them while it lasts.
+    pub fn set_lateral_limits(&mut self, limits: Option<[[f64; 2]; 2]>) {
+        self.lateral = limits;
     }
 
     /// Phase advance for this tick, cycles (`phase_gain` × |error| × `dt`; 0 when off).
@@ -169,8 +177,9 @@ impl StepAdjust {
         for (leg, w) in swing.into_iter().enumerate() {
             // Outward is −Y for the right leg, +Y for the left.
             let out = if leg == 0 { -1.0 } else { 1.0 };
-            let ty = (q.gain_y * self.cp[1]).clamp(-q.max_m, q.max_m);
-            let ty = if ty * out < 0.0 { ty.clamp(-q.max_inward_m, q.max_inward_m) } else { ty };
+            let [outward, inward] = self.lateral.map_or([q.max_m, q.max_inward_m.min(q.max_m)], |l| l[leg]);
+            let ty = q.gain_y * self.cp[1];
+            let ty = if ty * out < 0.0 { ty.clamp(-inward, inward) } else { ty.clamp(-outward, outward) };
             let (s, c) = (&mut self.shift[leg], &mut self.tilt[leg]);
             if w > 0.0 {
                 let a = (track * w).min(1.0);

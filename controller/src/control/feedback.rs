@@ -18,6 +18,9 @@
 //!   legs, in the direction that rotates the torso back upright. Correction clamped to `max_rad`.
 //! - **Step adjustment** (`[feedback.step]`, [`super::capture_point`]): the capture point's
 //!   error shifts where the swing foot lands, and may advance the oscillator phase.
+//! - **Push recovery** (`[feedback.recover]`, [`super::recovery`]): while a large capture-point
+//!   error lasts, the pushed-side leg is hurried into a wide step, the feet may cross, the
+//!   phase may advance after a backward push, and the knees may bend.
 //! - **Stability stop** (`[feedback.stop]`, [`super::stability_stop`]): a tilt or capture-point
 //!   error over its bound pauses the gait (stand), which resumes after a hold.
 //! - **Fall detector** (`[feedback.fall]`): torso tilt over `safety.max_tilt_rad` for
@@ -33,6 +36,7 @@ use serde::Deserialize;
 
 use super::balance::GyroBalance;
 use super::capture_point::StepAdjust;
+use super::recovery::Recovery;
 use super::leg_joints::{add, LegJoints, ANK_PITCH_SIGN, ANK_ROLL_SIGN, HIP_PITCH_SIGN, HIP_ROLL_SIGN};
 use super::sense::Sense;
 use super::stability_stop::{StabilityStop, StopReport};
@@ -57,6 +61,8 @@ pub struct FeedbackConfig {
     pub step: super::capture_point::StepConfig,
     /// Stability stop.
     pub stop: super::stability_stop::StopConfig,
+    /// Push recovery.
+    pub recover: super::recovery::RecoverConfig,
 }
 
 /// `[feedback.phase_reset]`.
@@ -160,7 +166,8 @@ impl FeedbackConfig {
         self.nominal.validate()?;
         self.gyro.validate()?;
         self.step.validate()?;
-        self.stop.validate()
+        self.stop.validate()?;
+        self.recover.validate()
     }
 }
 
@@ -196,6 +203,9 @@ pub struct Feedback {
     gyro: GyroBalance,
     step: StepAdjust,
     stop: StabilityStop,
+    recovery: Recovery,
+    /// The legs' swing weights (right, left) of the last corrected tick.
+    swing: [f64; 2],
     /// Posture: the low-passed (pitch, roll) errors, rad.
     posture_err: [f64; 2],
 }
@@ -208,6 +218,7 @@ impl Feedback {
             (cfg.posture.enabled, "feedback.posture"),
             (cfg.gyro.enabled, "feedback.gyro"),
             (cfg.step.enabled, "feedback.step"),
+            (cfg.recover.enabled, "feedback.recover"),
         ]
         .into_iter()
         .find(|p| p.0);
@@ -227,6 +238,8 @@ impl Feedback {
             gyro: GyroBalance::new(&cfg.gyro),
             step: StepAdjust::new(&cfg.step),
             stop: StabilityStop::new(&cfg.stop),
+            recovery: Recovery::new(&cfg.recover),
+            swing: [0.0; 2],
             posture_err: [0.0; 2],
         })
     }
@@ -234,6 +247,11 @@ impl Feedback {
     /// Phase resets applied so far.
     pub fn resets(&self) -> u64 {
         self.resets
+    }
+
+    /// Push recoveries started so far.
+    pub fn recoveries(&self) -> u64 {
+        self.recovery.count()
     }
 
     /// What the stability stop did so far.
@@ -250,12 +268,14 @@ impl Feedback {
             return self.stop.update(t, dt, [0.0; 2], 0.0, armed);
         };
         let cp = self.cfg.step.capture_point(&e);
+        self.recovery.update(t, dt, cp, armed);
+        self.step.set_lateral_limits(self.recovery.lateral_limits());
         self.stop.update(t, dt, [e.pitch, e.roll], cp[0].abs().max(cp[1].abs()), armed)
     }
 
     /// Step adjustment's phase advance for robot `r` over the control period `dt`, s.
     pub fn advance_phase(&self, r: usize, dt: f64, generator: &mut Generator) {
-        let d = self.step.phase_advance(dt);
+        let d = self.step.phase_advance(dt) + self.recovery.phase_advance(self.swing, dt);
         if d > 0.0 {
             generator.set_phase(r, generator.phase(r, 0) + d);
         }
@@ -309,6 +329,8 @@ impl Feedback {
             return;
         };
         let swing = legs.swing(cmds, self.cfg.step.swing_knee_rad);
+        self.swing = swing;
+        self.recovery.apply(&legs, gain, cmds);
         self.gyro.apply(&legs, &e, dt, gain, cmds);
         self.posture(&legs, &e, swing, dt, gain, cmds);
         self.step.apply(&legs, &e, swing, dt, gain, cmds);

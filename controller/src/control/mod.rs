@@ -13,7 +13,8 @@
 //! 5. [`feedback`]: sensory feedback on the gait (phase resetting from foot contacts; [`torso`]:
 //!    the torso against the gait's nominal; [`stability_stop`]: pause and stand on a large error;
 //!    [`balance`]: gyro-rate balance; posture feedback onto the standing legs; [`capture_point`]:
-//!    step adjustment; [`leg_joints`]: the leg joints they drive; the fall detector switch).
+//!    step adjustment; [`recovery`]: wide and crossing steps, phase advance and a crouch while a
+//!    push lasts; [`leg_joints`]: the leg joints they drive; the fall detector switch).
 //! 6. [`joint_plan`]: generator channels → bus joints around the standing pose.
 //! 7. [`safety`]: the per-robot safety filter (ramp, limits, velocity limit, fall check).
 //! 8. [`telemetry`]: per-tick CSV through a buffered writer.
@@ -48,6 +49,7 @@ pub mod navigation;
 pub mod odometry;
 pub mod plant;
 pub mod pose;
+pub mod recovery;
 pub mod reload;
 pub mod robot_loop;
 pub mod rt;

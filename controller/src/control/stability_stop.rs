@@ -1,5 +1,5 @@
 //! The stability stop (`[feedback.stop]`): when the torso tilts further than `tilt_rad` beyond
-//! the gait's nominal (sideways or backwards; forwards the bound is `forward_tilt_rad`, since a
+//! the gait's nominal (sideways or backwards; sideways `roll_tilt_rad` if set; forwards the bound is `forward_tilt_rad`, since a
 //! robot walking forwards catches a forward push by stepping on, and standing would not), or the capture point moves further than `capture_m` (see
 //! [`super::capture_point`]), the gait pauses: its weight against the standing pose falls to 0
 //! over `stop_s`, the robot stands until the error has stayed under both bounds for `hold_s`,
@@ -22,6 +22,8 @@ pub struct StopConfig {
     pub tilt_rad: f64,
     /// Forward pitch beyond the nominal that stops the gait, rad.
     pub forward_tilt_rad: f64,
+    /// Roll (either way) beyond the nominal that stops the gait, rad (unset: `tilt_rad`).
+    pub roll_tilt_rad: Option<f64>,
     /// Capture-point error (either axis) that stops the gait, m.
     pub capture_m: f64,
     /// Time for the gait to fade out, s.
@@ -38,6 +40,7 @@ impl Default for StopConfig {
             enabled: false,
             tilt_rad: 0.25,
             forward_tilt_rad: 0.25,
+            roll_tilt_rad: None,
             capture_m: 0.08,
             stop_s: 0.1,
             hold_s: 0.5,
@@ -52,6 +55,9 @@ impl StopConfig {
         let range = |k: &str, v: f64, lo: f64, hi: f64| super::config::check_range("feedback.stop", k, v, lo, hi);
         range("tilt_rad", self.tilt_rad, 0.01, 1.5)?;
         range("forward_tilt_rad", self.forward_tilt_rad, 0.01, 1.5)?;
+        if let Some(r) = self.roll_tilt_rad {
+            range("roll_tilt_rad", r, 0.01, 1.5)?;
+        }
         range("capture_m", self.capture_m, 0.001, 1.0)?;
         range("stop_s", self.stop_s, 0.0, 5.0)?;
         range("hold_s", self.hold_s, 0.0, 30.0)?;
@@ -113,8 +119,7 @@ impl StabilityStop {
             return 1.0;
         }
         let [pitch, roll] = tilt;
-        let over =
-            roll.abs() > q.tilt_rad || -pitch > q.tilt_rad || pitch > q.forward_tilt_rad || capture.abs() > q.capture_m;
+        let over = roll.abs() > q.roll_tilt_rad.unwrap_or(q.tilt_rad) || -pitch > q.tilt_rad || pitch > q.forward_tilt_rad || capture.abs() > q.capture_m;
         self.state = match self.state {
             State::Walking if over && armed => {
                 self.report.count += 1;
@@ -224,6 +229,16 @@ mod tests {
         assert!(b.update(0.0, 0.01, [-0.15, 0.0], 0.0, true) < 1.0, "0.15 rad backwards: stopped");
         let mut f = StabilityStop::new(&cfg);
         assert!(f.update(0.0, 0.01, [0.6, 0.0], 0.0, true) < 1.0, "0.6 rad forward: stopped");
+    }
+
+    #[test]
+    fn roll_may_have_its_own_bound() {
+        let cfg = StopConfig { enabled: true, tilt_rad: 0.1, roll_tilt_rad: Some(0.5), ..Default::default() };
+        let mut s = StabilityStop::new(&cfg);
+        assert_eq!(s.update(0.0, 0.01, [0.0, 0.3], 0.0, true), 1.0, "0.3 rad of roll: under its own bound");
+        assert!(s.update(0.01, 0.01, [-0.15, 0.0], 0.0, true) < 1.0, "0.15 rad backwards: stopped");
+        let mut r = StabilityStop::new(&cfg);
+        assert!(r.update(0.0, 0.01, [0.0, -0.6], 0.0, true) < 1.0, "0.6 rad of roll: stopped");
     }
 
     #[test]
