@@ -113,3 +113,31 @@ fn the_stability_stop_pauses_and_resumes_the_gait() {
     assert_eq!(s.robots[0].stability_stops.count, 0, "{s}");
     assert!(s.robots[0].fall_tick.is_none());
 }
+
+/// `name` with the recommended parts on, the push recovery on or off, and the stop's roll bound
+/// out of the way (1.5 rad: sideways pushes are left to the recovery).
+fn with_recovery(name: &str, on: bool) -> tempfile::NamedTempFile {
+    let f = config(
+        name,
+        &[("feedback.step", true), ("feedback.gyro", true), ("feedback.stop", true), ("feedback.recover", on)],
+    );
+    let text =
+        std::fs::read_to_string(f.path()).unwrap().replace("[feedback.stop]", "[feedback.stop]\nroll_tilt_rad = 1.5");
+    std::fs::write(f.path(), text).unwrap();
+    f
+}
+
+#[test]
+fn the_push_recovery_catches_a_sideways_push_of_1_5_ns_that_falls_without_it() {
+    // On the shipped gait the recovery changes few trials (README); seed 10 is one of them.
+    let (on, off) = (with_recovery("default.toml", true), with_recovery("default.toml", false));
+    for seed in [1, 7, 10] {
+        let s = pushed(on.path(), seed, 1.5, "right");
+        assert!(s.robots[0].fall_tick.is_none(), "seed {seed}: fell after 1.5 N·s to the right with the recovery\n{s}");
+    }
+    let s = pushed(off.path(), 10, 1.5, "right");
+    assert!(
+        s.robots[0].fall_tick.is_some(),
+        "seed 10 should fall after 1.5 N·s to the right without the recovery\n{s}"
+    );
+}

@@ -36,8 +36,8 @@ use serde::Deserialize;
 
 use super::balance::GyroBalance;
 use super::capture_point::StepAdjust;
-use super::recovery::Recovery;
 use super::leg_joints::{add, LegJoints, ANK_PITCH_SIGN, ANK_ROLL_SIGN, HIP_PITCH_SIGN, HIP_ROLL_SIGN};
+use super::recovery::Recovery;
 use super::sense::Sense;
 use super::stability_stop::{StabilityStop, StopReport};
 use super::torso::{TorsoError, TorsoReference};

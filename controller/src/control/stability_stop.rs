@@ -119,7 +119,10 @@ impl StabilityStop {
             return 1.0;
         }
         let [pitch, roll] = tilt;
-        let over = roll.abs() > q.roll_tilt_rad.unwrap_or(q.tilt_rad) || -pitch > q.tilt_rad || pitch > q.forward_tilt_rad || capture.abs() > q.capture_m;
+        let over = roll.abs() > q.roll_tilt_rad.unwrap_or(q.tilt_rad)
+            || -pitch > q.tilt_rad
+            || pitch > q.forward_tilt_rad
+            || capture.abs() > q.capture_m;
         self.state = match self.state {
             State::Walking if over && armed => {
                 self.report.count += 1;
