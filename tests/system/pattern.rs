@@ -131,7 +131,11 @@ fn a_gait_cycle_shorter_than_half_a_second_is_learned_at_its_own_period_with_min
             .args(extra)
             .output()
             .unwrap();
-        (o.status.success(), String::from_utf8_lossy(&o.stdout).into_owned(), String::from_utf8_lossy(&o.stderr).into_owned())
+        (
+            o.status.success(),
+            String::from_utf8_lossy(&o.stdout).into_owned(),
+            String::from_utf8_lossy(&o.stderr).into_owned(),
+        )
     };
     let (ok, table, err) = learn(&[]);
     assert!(ok, "{err}");
