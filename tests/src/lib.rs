@@ -446,3 +446,28 @@ pub fn fast_control() -> tempfile::NamedTempFile {
     std::io::Write::write_all(&mut f, text.as_bytes()).unwrap();
     f
 }
+
+/// The shipped OP3 scene with one joint made a stiff spring (1e12 N·m/rad), which MuJoCo's
+/// explicit integration of joint springs cannot follow: the accelerations explode within a few
+/// physics steps. Returns the control config (with `on_bus_fault` as given) naming that scene.
+pub fn unstable_control(dir: &Path, on_bus_fault: &str) -> PathBuf {
+    let robots = root().join("config/robots");
+    let xml = std::fs::read_to_string(robots.join("op3.xml")).unwrap();
+    let joint = r#"<joint name="l_sho_pitch" axis="0 1 0" range="-2.83 2.83"/>"#;
+    assert!(xml.contains(joint));
+    let stiff = r#"<joint name="l_sho_pitch" axis="0 1 0" range="-2.83 2.83" stiffness="1e12" springref="1"/>"#;
+    std::fs::write(dir.join("op3.xml"), xml.replace(joint, stiff)).unwrap();
+    std::fs::copy(robots.join("op3-sim.toml"), dir.join("op3-sim.toml")).unwrap();
+    let scene = std::fs::read_to_string(root().join("config/scenes/op3.toml")).unwrap();
+    std::fs::write(dir.join("scene.toml"), scene.replace("../robots/op3-sim.toml", "op3-sim.toml")).unwrap();
+    let cdir = root().join("config/control");
+    let text = std::fs::read_to_string(cdir.join("default.toml")).unwrap();
+    assert!(text.contains("on_bus_fault = \"hold\""));
+    let text = text
+        .replace("scene = \"../scenes/op3.toml\"", &format!("scene = \"{}\"", dir.join("scene.toml").display()))
+        .replace("on_bus_fault = \"hold\"", &format!("on_bus_fault = \"{on_bus_fault}\""))
+        .replace("\"../", &format!("\"{}/../", cdir.display()));
+    let control = dir.join("control.toml");
+    std::fs::write(&control, text).unwrap();
+    control
+}

@@ -4,7 +4,6 @@
 //! safe state in that same physics step, keeps them there and exits with status 8.
 
 use std::io::BufRead;
-use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 
 use firmware_bridge::dynamixel::control_table::addr;
@@ -16,7 +15,7 @@ use synergait::scenario::build::{generator, load_control, Built};
 use synergait::scenario::sim::world as build_world;
 use synergait::scenario::twin::{Twin, TwinOptions};
 use synergait::scenario::Report;
-use synergait_system_tests::{self as common, root, BIN};
+use synergait_system_tests::{self as common, unstable_control, BIN};
 
 #[test]
 fn one_robot_of_two_diverging_is_held_while_the_other_walks_on() {
@@ -83,31 +82,6 @@ fn the_last_robot_running_diverging_still_ends_the_run_as_a_fault() {
     assert!(k < 10, "{k}");
     assert_eq!(s.safe_state_tick, Some(k));
     assert_eq!(s.ticks, k + 1, "the run ends in the tick of the fault");
-}
-
-/// The shipped OP3 scene with one joint made a stiff spring (1e12 N·m/rad), which MuJoCo's
-/// explicit integration of joint springs cannot follow: the accelerations explode within a few
-/// physics steps. Returns the control config (with `on_bus_fault` as given) naming that scene.
-fn unstable_control(dir: &Path, on_bus_fault: &str) -> PathBuf {
-    let robots = root().join("config/robots");
-    let xml = std::fs::read_to_string(robots.join("op3.xml")).unwrap();
-    let joint = r#"<joint name="l_sho_pitch" axis="0 1 0" range="-2.83 2.83"/>"#;
-    assert!(xml.contains(joint));
-    let stiff = r#"<joint name="l_sho_pitch" axis="0 1 0" range="-2.83 2.83" stiffness="1e12" springref="1"/>"#;
-    std::fs::write(dir.join("op3.xml"), xml.replace(joint, stiff)).unwrap();
-    std::fs::copy(robots.join("op3-sim.toml"), dir.join("op3-sim.toml")).unwrap();
-    let scene = std::fs::read_to_string(root().join("config/scenes/op3.toml")).unwrap();
-    std::fs::write(dir.join("scene.toml"), scene.replace("../robots/op3-sim.toml", "op3-sim.toml")).unwrap();
-    let cdir = root().join("config/control");
-    let text = std::fs::read_to_string(cdir.join("default.toml")).unwrap();
-    assert!(text.contains("on_bus_fault = \"hold\""));
-    let text = text
-        .replace("scene = \"../scenes/op3.toml\"", &format!("scene = \"{}\"", dir.join("scene.toml").display()))
-        .replace("on_bus_fault = \"hold\"", &format!("on_bus_fault = \"{on_bus_fault}\""))
-        .replace("\"../", &format!("\"{}/../", cdir.display()));
-    let control = dir.join("control.toml");
-    std::fs::write(&control, text).unwrap();
-    control
 }
 
 #[test]

@@ -10,7 +10,7 @@ use synergait::control::watch::{ConfigSource, FilePoller, WatchError, WatchEvent
 use synergait::control::{LoopOptions, SimPlant, StopReason};
 use synergait::scenario::build::{generator, load_control, watch_base, Built};
 use synergait::scenario::sim::world as build_world;
-use synergait_system_tests::{root, BIN};
+use synergait_system_tests::{root, unstable_control, BIN};
 
 /// The default control config copied into `dir` with its paths absolute and `cpg` pointing at a
 /// copy of the default CPG config with `cpg_edit` applied (from, to). Returns (control, cpg).
@@ -89,33 +89,10 @@ fn a_live_alpha_edit_the_step_cannot_follow_is_refused_with_the_build_message() 
     assert!(built.contains(message.as_str()), "build: {built}\nwatch: {message}");
 }
 
-/// The shipped OP3 scene with one joint made a stiff spring (1e12 N·m/rad): explicit in MuJoCo's
-/// integrator, it makes the accelerations explode within a few steps — a model override, not a
-/// flag out of its bounds. Returns the control config.
-fn unstable_scene(dir: &Path) -> PathBuf {
-    let robots = root().join("config/robots");
-    let xml = std::fs::read_to_string(robots.join("op3.xml")).unwrap();
-    let joint = r#"<joint name="l_sho_pitch" axis="0 1 0" range="-2.83 2.83"/>"#;
-    assert!(xml.contains(joint));
-    let stiff = r#"<joint name="l_sho_pitch" axis="0 1 0" range="-2.83 2.83" stiffness="1e12" springref="1"/>"#;
-    std::fs::write(dir.join("op3.xml"), xml.replace(joint, stiff)).unwrap();
-    std::fs::copy(robots.join("op3-sim.toml"), dir.join("op3-sim.toml")).unwrap();
-    let scene = std::fs::read_to_string(root().join("config/scenes/op3.toml")).unwrap();
-    std::fs::write(dir.join("scene.toml"), scene.replace("../robots/op3-sim.toml", "op3-sim.toml")).unwrap();
-    let cdir = root().join("config/control");
-    let text = std::fs::read_to_string(cdir.join("default.toml")).unwrap();
-    let text = text
-        .replace("scene = \"../scenes/op3.toml\"", &format!("scene = \"{}\"", dir.join("scene.toml").display()))
-        .replace("\"../", &format!("\"{}/../", cdir.display()));
-    let control = dir.join("control.toml");
-    std::fs::write(&control, text).unwrap();
-    control
-}
-
 #[test]
 fn mujoco_instability_ends_sim_as_a_fault_with_its_own_exit_status() {
     let dir = tempfile::tempdir().unwrap();
-    let control = unstable_scene(dir.path());
+    let control = unstable_control(dir.path(), "hold");
     let out = Command::new(BIN)
         .args(["sim", "--duration", "2", "--json", "--config"])
         .arg(&control)
