@@ -48,13 +48,23 @@ pub enum ControlConfigError {
 }
 
 /// What to do with the servos: on a fall or fault, and at the end of a run.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, serde::Serialize)]
 #[serde(rename_all = "snake_case")]
 pub enum SafePolicy {
     /// Torque on, hold the present pose.
     Hold,
     /// Torque off.
     TorqueOff,
+}
+
+impl SafePolicy {
+    /// The config value: `hold` or `torque_off`.
+    pub fn name(self) -> &'static str {
+        match self {
+            SafePolicy::Hold => "hold",
+            SafePolicy::TorqueOff => "torque_off",
+        }
+    }
 }
 
 /// The state a run leaves the robot in when it ends normally (`--duration`, a stop request, the
@@ -89,10 +99,7 @@ impl FinalState {
 
     /// The final command's name: `hold` or `torque_off`.
     pub fn policy_name(self) -> &'static str {
-        match self.policy() {
-            SafePolicy::Hold => "hold",
-            SafePolicy::TorqueOff => "torque_off",
-        }
+        self.policy().name()
     }
 
     /// The config value: `sit_then_torque_off`, `hold`, `torque_off`.

@@ -548,11 +548,13 @@ impl<'a> ControlLoop<'a> {
         self.cpg_resets = f.oscillator_resets;
         let (mut diverged, mut running) = (0usize, 0usize);
         for (r, rl) in self.robots.iter().enumerate() {
-            if !rl.is_safe() {
-                match self.generator.robot_faults(r).0 != self.robot_resets[r] {
-                    true => diverged += 1,
-                    false => running += 1,
-                }
+            if rl.is_safe() {
+                continue;
+            }
+            if self.generator.robot_faults(r).0 != self.robot_resets[r] {
+                diverged += 1;
+            } else {
+                running += 1;
             }
         }
         if diverged > 0 && running == 0 {

@@ -230,20 +230,7 @@ pub struct Unstable {
     /// MuJoCo's warning.
     pub warning: String,
     /// The safe state the chain was put in (the control config's `safety.on_bus_fault`).
-    #[serde(serialize_with = "policy_name")]
     pub safe_state: SafePolicy,
-}
-
-/// The config value of `p`: `hold`, `torque_off`.
-fn policy_str(p: SafePolicy) -> &'static str {
-    match p {
-        SafePolicy::Hold => "hold",
-        SafePolicy::TorqueOff => "torque_off",
-    }
-}
-
-fn policy_name<S: serde::Serializer>(p: &SafePolicy, s: S) -> Result<S::Ok, S::Error> {
-    s.serialize_str(policy_str(*p))
 }
 
 /// What only the twin sees (the `twin` key of `emulate --physics --json`).
@@ -593,7 +580,7 @@ impl Twin {
                 SafePolicy::Hold => SafeKind::Hold,
                 SafePolicy::TorqueOff => SafeKind::TorqueOff,
             },
-            tick: self.world.ticks(),
+            tick,
         });
     }
 
@@ -649,7 +636,7 @@ impl Twin {
                     "{} (MuJoCo reset the simulation's state; the twin stopped the physics and put the servos in \
                      safety.on_bus_fault = {})",
                     u.warning,
-                    policy_str(u.safe_state)
+                    u.safe_state.name()
                 ));
             }
             clock.wait();
