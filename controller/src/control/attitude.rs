@@ -4,16 +4,23 @@
 //! posture feedback run on hardware from the same code as in simulation.
 //!
 //! Per reading (period `dt`): the gyro, less its bias estimate, is integrated into the
-//! orientation quaternion; while the accelerometer's magnitude is within
-//! [`AttitudeConfig::accel_band`] of gravity, the error between the measured "up" (the specific
-//! force, about `[0, 0, 9.81]` m/s² upright at rest) and the estimated one pulls roll and pitch
-//! back at rate [`AttitudeConfig::kp`]. Gravity says nothing about yaw: yaw is the integrated
-//! gyro z and drifts with the remaining z bias. While the robot is still (low rates, specific
-//! force close to gravity), the gyro bias of all three axes is estimated with time constant
-//! [`AttitudeConfig::bias_tau_s`] (the wait for the start confirmation calibrates it). The
-//! first still reading (or, after [`START_WAIT_S`] without one, the first within the band) sets
-//! roll and pitch from the accelerometer directly, yaw 0; until then there is no estimate
-//! ([`Attitude::started`]).
+//! orientation quaternion, and the error between the measured "up" (the specific force, about
+//! `[0, 0, 9.81]` m/s² upright at rest) and the estimated one pulls roll and pitch back at rate
+//! [`AttitudeConfig::kp`] per g of specific force. The correction is weighted by the specific
+//! force's magnitude, neither normalised nor limited to readings near 1 g: during a steady walk
+//! the torso's mean acceleration is zero, so the specific force averages to gravity over a gait
+//! cycle, and only the magnitude-weighted correction averages to the true "up". Normalising, or
+//! skipping the readings away from 1 g (a heel strike reaches 3.6 g), weights the phases of a
+//! step unequally and biases the tilt: over 20 s of the shipped walk in MuJoCo the tilt error is
+//! 1.30° at most (rms 0.61°) with the weighted correction against 1.66° (0.85°) with the band,
+//! and on a faster 0.405 s gait cycle the band left it 5–6° nose up.
+//! Readings above [`AttitudeConfig::max_accel_g`] (a hard impact) do not correct. Gravity says
+//! nothing about yaw: yaw is the integrated gyro z and drifts with the remaining z bias. While
+//! the robot is still (low rates, specific force close to gravity), the gyro bias of all three
+//! axes is estimated with time constant [`AttitudeConfig::bias_tau_s`] (the wait for the start
+//! confirmation calibrates it). The first still reading (or, after [`START_WAIT_S`] without one,
+//! the first within [`AttitudeConfig::accel_band`]) sets roll and pitch from the accelerometer
+//! directly, yaw 0; until then there is no estimate ([`Attitude::started`]).
 //!
 //! Frames and units: torso frame X forward, Y left, Z up (as [`firmware_bridge::sensors`]);
 //! world frame Z up, yaw 0 at the first reading; quaternions `[w, x, y, z]` rotating torso
@@ -31,11 +38,15 @@ pub const START_WAIT_S: f64 = 0.5;
 /// Gains and thresholds of the [`Attitude`] filter.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct AttitudeConfig {
-    /// Gravity correction of roll and pitch, 1/s (the tilt error decays as `exp(−kp·t)`).
+    /// Gravity correction of roll and pitch per g of specific force, 1/s (at rest the tilt error
+    /// decays as `exp(−kp·t)`).
     pub kp: f64,
-    /// The accelerometer corrects only while its magnitude is within this fraction of
-    /// [`GRAVITY`] (0..1).
+    /// Without a still reading, the filter starts only from a reading whose specific force is
+    /// within this fraction of [`GRAVITY`] (0..1).
     pub accel_band: f64,
+    /// Readings whose specific force exceeds this many g (1 g = [`GRAVITY`]) do not correct
+    /// roll and pitch (a hard impact, e.g. a fall's).
+    pub max_accel_g: f64,
     /// Time constant of the gyro-bias estimate while still, s (0: no bias estimate).
     pub bias_tau_s: f64,
     /// "Still": every gyro axis (less the bias) below this rate, rad/s ...
@@ -47,14 +58,17 @@ pub struct AttitudeConfig {
 }
 
 impl Default for AttitudeConfig {
-    /// kp 0.5 /s, accelerometer band ±25 %, bias time constant 2 s while still (below 0.06 rad/s
-    /// and within 0.3 m/s² of gravity), bias at most 0.1 rad/s. kp: over 20 s of the shipped
-    /// walk in MuJoCo, 0.3–0.5 /s gives the smallest tilt error (rms 0.7–0.8°); 2 /s doubles it
-    /// (the walk's own accelerations leak in), 0.1 /s lets the gyro's errors last.
+    /// kp 0.5 /s, start band ±25 %, corrections from readings up to 4 g, bias time constant 2 s
+    /// while still (below 0.06 rad/s and within 0.3 m/s² of gravity), bias at most 0.1 rad/s.
+    /// kp: over 20 s of walking in MuJoCo (gait cycles of 0.405 s and 0.43 s), 0.4–0.6 /s gives
+    /// the smallest tilt error (rms 0.6–0.8°); 2 /s doubles it (the walk's own accelerations
+    /// leak in), 0.1 /s lets the gyro's errors last (rms 1.9°). The walks' specific force peaks
+    /// at 3.1–3.6 g.
     fn default() -> Self {
         Self {
             kp: 0.5,
             accel_band: 0.25,
+            max_accel_g: 4.0,
             bias_tau_s: 2.0,
             still_rate_rad_s: 0.06,
             still_accel_m_s2: 0.3,
@@ -146,11 +160,11 @@ impl Attitude {
             return self.q;
         }
         let n = norm3(accel);
-        let usable = (n - GRAVITY).abs() <= self.cfg.accel_band * GRAVITY;
         if !self.started {
             let still = self.still(gyro, n);
+            let near_g = (n - GRAVITY).abs() <= self.cfg.accel_band * GRAVITY;
             self.waited_s += dt;
-            if still || (usable && self.waited_s >= START_WAIT_S) {
+            if still || (near_g && self.waited_s >= START_WAIT_S) {
                 self.q = level_from_accel(accel);
                 self.started = true;
             }
@@ -158,8 +172,9 @@ impl Attitude {
         }
         let mut w = [gyro[0] - self.bias[0], gyro[1] - self.bias[1], gyro[2] - self.bias[2]];
         self.track_bias(&w, n, dt);
-        if usable {
-            let a = [accel[0] / n, accel[1] / n, accel[2] / n];
+        if n <= self.cfg.max_accel_g * GRAVITY {
+            // In g, not normalised (see the module docs).
+            let a = [accel[0] / GRAVITY, accel[1] / GRAVITY, accel[2] / GRAVITY];
             let e = cross(&a, &up_in_body(&self.q));
             for (wi, ei) in w.iter_mut().zip(e) {
                 *wi += self.cfg.kp * ei;
@@ -302,14 +317,38 @@ mod tests {
         }
         let (_, r) = pitch_roll(&f.quat());
         assert!((r - 0.3).abs() < 0.3 * (-4.0f64).exp(), "roll {r} after 5 s at kp 1/s");
-        // A 3 g shock is outside the band: no correction from it.
+        // A 5 g impact is above max_accel_g: no correction from it.
         let before = f.quat();
-        f.update(&[0.0; 3], &[3.0 * GRAVITY, 0.0, 0.0], DT);
+        f.update(&[0.0; 3], &[5.0 * GRAVITY, 0.0, 0.0], DT);
         assert!(f.quat().iter().zip(&before).all(|(a, b)| (a - b).abs() < 1e-12));
         let before = f.quat();
         // Non-finite readings are skipped.
         f.update(&[f64::NAN, 0.0, 0.0], &[0.0, 0.0, GRAVITY], DT);
         assert_eq!(f.quat(), before);
+    }
+
+    #[test]
+    fn zero_mean_accelerations_of_a_walk_leave_the_tilt_level() {
+        // Upright, not rotating, a fore-aft acceleration of zero mean over each 0.4 s cycle:
+        // +0.2 g for 0.32 s, then −0.8 g for 0.08 s (a heel strike's short, hard braking). The
+        // specific force averages to gravity over a cycle, so the estimate ripples about level.
+        // A correction from the normalised specific force would settle 1.9° off, one from the
+        // readings near 1 g only 11° off.
+        let mut f = Attitude::new(AttitudeConfig::default());
+        f.update(&[0.0; 3], &[0.0, 0.0, GRAVITY], DT);
+        let (mut pitch_sum, mut n, mut tilt_max) = (0.0, 0, 0.0f64);
+        for k in 0..(20.0 / DT) as usize {
+            let ax = if k % 50 < 40 { 0.2 } else { -0.8 } * GRAVITY;
+            f.update(&[0.0; 3], &[ax, 0.0, GRAVITY], DT);
+            if k >= (10.0 / DT) as usize {
+                pitch_sum += pitch_roll(&f.quat()).0;
+                n += 1;
+                tilt_max = tilt_max.max(tilt_of(&f.quat()));
+            }
+        }
+        let mean = pitch_sum / n as f64;
+        assert!(mean.abs() < 0.2f64.to_radians(), "mean pitch {:.3} deg", mean.to_degrees());
+        assert!(tilt_max < 1.2f64.to_radians(), "tilt up to {:.3} deg", tilt_max.to_degrees());
     }
 
     #[test]
@@ -412,7 +451,8 @@ mod sim_tests {
         assert!(start < 125, "started at tick {start}: the robot is still within 1 s");
         let rms = (tilt_sq / (rows.len() - 1 - start) as f64).sqrt();
         let deg = 180.0 / std::f64::consts::PI;
-        // Measured (kp 0.5 /s): tilt error max 1.7°, rms 0.8°; heading error max 0.6°.
+        // Measured (kp 0.5 /s): tilt error max 1.5°, rms 0.6–0.7°; heading error max 0.3–1.6°
+        // (gait cycles of 0.43 s and 0.405 s).
         println!(
             "attitude vs MuJoCo, 20 s walk from tick {start}: tilt error max {:.2} deg, rms {:.2} deg; heading error max {:.2} deg; true tilt up to {:.1} deg",
             tilt_max * deg,
