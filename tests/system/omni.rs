@@ -136,3 +136,29 @@ fn telemetry_records_the_sideways_part_of_a_command() {
     let units = std::fs::read_to_string(dir.path().join("run.csv.units")).unwrap();
     assert!(units.contains("\ncmd_vy,m/s,"), "{units}");
 }
+
+#[test]
+fn the_menagerie_op3_holds_a_turn_command_on_the_spot_and_a_sideways_heading() {
+    // `config/control/menagerie.toml` as shipped (the hold on). 10 s at 0.6 rad/s: a shortened
+    // 25°/s (measured 340°; without the hold the styles turn it 183°); 10 s at 0.05 m/s
+    // sideways: within 10° (measured 4°; without the hold 17°, and −57° over 30 s).
+    let Some(_) = synergait_system_tests::shared(
+        "data/robots/robotis_op3/scene_lite.xml",
+        "the_menagerie_op3_holds_a_turn_command_on_the_spot_and_a_sideways_heading",
+    ) else {
+        return;
+    };
+    let run = |vy: f64, wz: f64| {
+        let mut s = synergait_system_tests::scenario(14.0).velocity_at(4.0, 0.0, vy, wz);
+        s.control = Some(root().join("config/control/menagerie.toml"));
+        s.model = Some(root().join(OMNI));
+        let r = synergait_system_tests::simulate(&s).unwrap().robots.remove(0);
+        assert!(r.fall_tick.is_none(), "Menagerie OP3 fell with the command (0, {vy}, {wz})");
+        (r.odometry.lateral_drift_m, r.odometry.heading_change_deg, r.odometry.max_heading_change_deg)
+    };
+    let (_, turned, _) = run(0.0, 0.6);
+    assert!(turned > 250.0, "on the spot: {turned:.0}° in 10 s");
+    let (side, _, held) = run(0.05, 0.0);
+    assert!(held.abs() < 10.0, "sideways heading held: up to {held:.1}°");
+    assert!(side > 0.35, "sideways: {side:.2} m in 10 s");
+}

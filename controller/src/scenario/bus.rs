@@ -133,10 +133,12 @@ fn check_exit_state(cfg: &ControlConfig, robot: &RobotBackendConfig) -> Result<(
         RobotBackendConfig::Dynamixel(c) => ("faults.shutdown", c.faults.shutdown),
         RobotBackendConfig::Can(c) => ("can.shutdown", c.can.shutdown),
     };
-    let (want, name) = match cfg.safety.shutdown.policy() {
-        SafePolicy::Hold => (SafeState::Hold, "hold"),
-        SafePolicy::TorqueOff => (SafeState::TorqueOff, "torque_off"),
+    let policy = cfg.safety.shutdown.policy();
+    let want = match policy {
+        SafePolicy::Hold => SafeState::Hold,
+        SafePolicy::TorqueOff => SafeState::TorqueOff,
     };
+    let name = policy.name();
     if have == want {
         return Ok(());
     }
