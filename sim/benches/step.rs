@@ -1,6 +1,7 @@
 //! Cost of the harness's control tick (per robot `world.bus(r)` read + write, then
 //! `World::tick`, the path `synergait sim` runs) vs. raw `mj_step`, and real-time factor at 2 ms
-//! physics / 8 ms control for 1 and 16 robots (project OP3 model).
+//! physics / 8 ms control for 1 and 16 robots (project OP3 model), and for 1 robot on the
+//! realistic xm430 servo model (its PWM saturation and torque–speed curve run per physics step).
 //!
 //! Run: `cargo bench -p synergait-sim --bench step`. Criterion reports time per control tick;
 //! the closing lines print the real-time factor (simulated time / wall time).
@@ -11,6 +12,7 @@ use std::time::Instant;
 use criterion::{black_box, Criterion};
 use firmware_bridge::{JointCommand, JointState, ServoBus};
 use mujoco_rs::prelude::*;
+use synergait_sim::servo::ServoModel;
 use synergait_sim::{RobotConfig, SceneConfig, World};
 
 fn robot() -> RobotConfig {
@@ -18,8 +20,35 @@ fn robot() -> RobotConfig {
     RobotConfig::load(p).expect("config/robots/op3-sim.toml")
 }
 
-fn world(n: usize) -> World {
-    World::new(&SceneConfig::grid(robot(), n, 1.0)).expect("scene builds")
+/// The same robot on the realistic servo model: `op3-sim.toml` with its commented xm430
+/// `[servo]` block in place of the flat one (the per-physics-step PWM saturation and
+/// torque–speed curve run in every step).
+fn robot_xm430() -> RobotConfig {
+    let p = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../config/robots/op3-sim.toml");
+    let text = std::fs::read_to_string(&p).expect("config/robots/op3-sim.toml");
+    // Before the flat block, in it (dropped), in the commented block (uncommented), after.
+    let (mut out, mut part) = (String::new(), 0);
+    for line in text.lines() {
+        part = match part {
+            0 if line.starts_with("[servo]") => 1,
+            1 if line.starts_with("# [servo]") => 2,
+            2 if !line.starts_with("# ") => 3,
+            p => p,
+        };
+        match part {
+            1 => continue,
+            2 => out.push_str(&line[2..]),
+            _ => out.push_str(line),
+        }
+        out.push('\n');
+    }
+    let cfg = RobotConfig::parse(&out, &p).expect("the xm430 variant of op3-sim.toml");
+    assert!(matches!(cfg.servo.model, ServoModel::Xm430(_)), "op3-sim.toml's commented block is the xm430 one");
+    cfg
+}
+
+fn world(robot: RobotConfig, n: usize) -> World {
+    World::new(&SceneConfig::grid(robot, n, 1.0)).expect("scene builds")
 }
 
 /// One control cycle as the control loop would run it: read, write (stand pose + one moving
@@ -35,13 +64,15 @@ fn cycle(w: &mut World, i: u64, cmd: &mut [JointCommand], states: &mut [JointSta
 }
 
 fn bench(c: &mut Criterion) {
-    for n in [1usize, 16] {
-        let mut g = c.benchmark_group(format!("{n}_robot"));
+    for (group, n, cfg) in
+        [("1_robot", 1usize, robot()), ("16_robot", 16, robot()), ("1_robot_xm430", 1, robot_xm430())]
+    {
+        let mut g = c.benchmark_group(group);
         g.sample_size(20);
         g.measurement_time(std::time::Duration::from_secs(4));
         g.warm_up_time(std::time::Duration::from_secs(1));
 
-        let w = world(n);
+        let w = world(cfg, n);
         let substeps = w.substeps();
         // Raw MuJoCo: the same compiled scene in the same (standing) state, `substeps` × mj_step
         // per tick, ctrl held at the standing pose.
@@ -75,8 +106,8 @@ fn bench(c: &mut Criterion) {
 }
 
 /// Real-time factor: simulated seconds per wall-clock second, over `sim_s` simulated seconds.
-fn real_time_factor(n: usize, sim_s: f64) -> (f64, f64) {
-    let mut w = world(n);
+fn real_time_factor(robot: RobotConfig, n: usize, sim_s: f64) -> (f64, f64) {
+    let mut w = world(robot, n);
     let stand = w.stand_pose(0).expect("robot 0").to_vec();
     let mut cmd: Vec<JointCommand> = stand.iter().map(|&p| JointCommand { position: p }).collect();
     let mut states = vec![JointState::default(); cmd.len()];
@@ -97,10 +128,12 @@ fn main() {
         "\nreal-time factor (project OP3, 2 ms physics, 8 ms control, MuJoCo {}):",
         synergait_sim::mujoco_version()
     );
-    for (n, sim_s) in [(1usize, 20.0), (16, 5.0)] {
-        let (rtf, per_tick) = real_time_factor(n, sim_s);
+    for (name, n, cfg, sim_s) in
+        [("flat", 1usize, robot(), 20.0), ("flat", 16, robot(), 5.0), ("xm430", 1, robot_xm430(), 20.0)]
+    {
+        let (rtf, per_tick) = real_time_factor(cfg, n, sim_s);
         println!(
-            "  {n:>2} robot(s): RTF {rtf:8.1}x  ({:.1} µs per control tick, {:.1} µs per robot-tick)",
+            "  {n:>2} robot(s), {name:<5} servos: RTF {rtf:8.1}x  ({:.1} µs per control tick, {:.1} µs per robot-tick)",
             per_tick * 1e6,
             per_tick * 1e6 / n as f64
         );
