@@ -256,3 +256,31 @@ fn the_randomized_table_shows_the_draws_and_a_ranges_file_sets_them() {
     let (ok, _, err) = run(&["sweep", "--randomize", "--ranges", typo.to_str().unwrap(), "--duration", "1"]);
     assert!(!ok && err.contains("typo.toml") && err.contains("kpp"), "{err}");
 }
+
+#[test]
+fn sim_randomize_reruns_the_sweep_trial_of_its_seed() {
+    // Walk trials 3 and 4 of a randomised sweep, and `sim --randomize` with their seeds and the
+    // sweep's joint offsets: the same draw, the same walk to the bit.
+    let sweep = ["sweep", "--randomize", "--trials", "2", "--seed", "3", "--push-trials", "0", "--duration", "3"];
+    let (ok, out, err) = run(&[&sweep[..], &["--json"]].concat());
+    assert!(ok, "{err}");
+    let trials = serde_json::from_str::<serde_json::Value>(&out).unwrap()["trials"].as_array().unwrap().clone();
+    assert_eq!(trials.len(), 2);
+    for t in &trials {
+        let seed = t["seed"].as_u64().unwrap().to_string();
+        let args = ["sim", "--randomize", "--seed", &seed, "--joint-noise", "0.05", "--duration", "3", "--json"];
+        let o = std::process::Command::new(bin()).args(args).output().unwrap();
+        let sim: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+        assert_eq!(sim["variation"], t["variation"], "seed {seed}: the sweep's draw");
+        assert_eq!(sim["distance_m"], t["distance_m"], "seed {seed}: the sweep's walk");
+        assert_eq!(sim["randomize"]["kp"], 0.3, "seed {seed}: the default ranges are recorded");
+    }
+    assert_ne!(trials[0]["variation"], trials[1]["variation"], "each seed draws its own");
+    // The text summary names the draw; friction is part of the draw, so --friction is refused.
+    let (_, out, _) = run(&["sim", "--randomize", "--seed", "3", "--duration", "1"]);
+    assert!(out.contains("variation (sweep --randomize, seed 3): kp ×"), "{out}");
+    let (ok, _, err) = run(&["sim", "--randomize", "--friction", "0.8", "--duration", "1"]);
+    assert!(!ok && err.contains("--randomize") && err.contains("--friction"), "{err}");
+    let (ok, _, err) = run(&["sim", "--ranges", "x.toml", "--duration", "1"]);
+    assert!(!ok && err.contains("--randomize"), "{err}");
+}

@@ -8,11 +8,12 @@ use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 
 use anyhow::Context;
-use synergait_sim::perturb::PushDirection;
+use synergait_sim::perturb::{PushDirection, Variation};
 
 use crate::control::command::SharedCommand;
 use crate::scenario::scene::Scene;
 use crate::scenario::sim::SceneRun;
+use crate::scenario::sweep::RandomRanges;
 use crate::scenario::{self, Perturbations, PushSpec, Report, Runner, Scenario};
 
 /// Arguments of `synergait sim`; [`Scenario::from`] turns them into the scenario they run.
@@ -106,6 +107,16 @@ pub struct SimArgs {
     /// Random initial joint offsets, uniform in ±RAD per joint, drawn from --seed.
     #[arg(long, default_value_t = 0.0, value_name = "RAD")]
     pub joint_noise: f64,
+    /// Draw the sim-to-real variation of `sweep --randomize` from --seed: the draw of the sweep
+    /// trial with that seed (servo kp, damping and armature, link masses, torso payload and CoM
+    /// offset, floor friction, latency, supply voltage, IMU noise and bias), printed in the
+    /// summary (`variation` in --json). A randomised walk trial K is rerun by `--randomize --seed
+    /// K --joint-noise 0.05 --duration 30`, e.g. with `--log` to look at it.
+    #[arg(long, conflicts_with_all = ["friction", "scene"])]
+    pub randomize: bool,
+    /// The ranges of --randomize from this TOML file's [randomize] table (as `sweep --ranges`).
+    #[arg(long, value_name = "TOML", requires = "randomize")]
+    pub ranges: Option<PathBuf>,
     /// Morph to a model style at a time: `SECONDS=STYLE` (repeatable; added to the config's
     /// `[[schedule]]`), e.g. `--style-at 20=fast`.
     #[arg(long = "style-at", value_name = "SECONDS=STYLE", value_parser = parse_style_at)]
@@ -246,6 +257,39 @@ impl From<&SimArgs> for Scenario {
     }
 }
 
+/// With `--randomize`: the ranges (`--ranges` or the defaults), and the variation and floor
+/// friction drawn from `--seed`, as `sweep --randomize` draws them for its trial with that seed.
+fn randomized(a: &SimArgs) -> anyhow::Result<Option<(RandomRanges, Variation, f64)>> {
+    if !a.randomize {
+        return Ok(None);
+    }
+    let ranges = match &a.ranges {
+        Some(p) => RandomRanges::load(p)?,
+        None => RandomRanges::default(),
+    };
+    let (v, friction) = ranges.draw(a.seed);
+    Ok(Some((ranges, v, friction)))
+}
+
+/// The summary line of a `--randomize` draw.
+fn variation_line(seed: u64, v: &Variation, friction: f64) -> String {
+    let opt = |x: Option<f64>, unit: &str| x.map_or_else(|| "the config's".to_string(), |x| format!("{x:.2} {unit}"));
+    format!(
+        "variation (sweep --randomize, seed {seed}): kp ×{:.2}, damping ×{:.2}, armature ×{:.2}, link masses ±{:.0} %, \
+         payload {:.3} kg, CoM offset ({:+.1}, {:+.1}) mm, friction {friction:.2}, latency {}, supply {}, IMU {}\n",
+        v.kp_scale,
+        v.damping_scale,
+        v.armature_scale,
+        100.0 * v.link_mass_spread,
+        v.payload_kg,
+        1e3 * v.com_offset_m[0],
+        1e3 * v.com_offset_m[1],
+        v.latency_ticks.map_or_else(|| "the config's".to_string(), |l| format!("{l} ticks")),
+        opt(v.supply_voltage, "V"),
+        if v.imu.is_some() { "noise and bias" } else { "exact" },
+    )
+}
+
 /// Runs the scenario of `a` with its outputs (telemetry to `log`, which may differ from
 /// `a.log` for `--plot`).
 fn simulate(a: &SimArgs, log: Option<PathBuf>) -> anyhow::Result<Report> {
@@ -256,6 +300,10 @@ fn simulate(a: &SimArgs, log: Option<PathBuf>) -> anyhow::Result<Report> {
 /// without `--duration`).
 fn simulate_scene(a: &SimArgs, log: Option<PathBuf>) -> anyhow::Result<SceneRun> {
     let mut s = Scenario::from(a);
+    let drawn = randomized(a)?;
+    if let Some((_, _, friction)) = drawn {
+        s.perturbations.friction = Some(friction);
+    }
     if let (Some(p), None) = (&a.scene, a.duration) {
         if let Some(d) = Scene::load(p)?.spec.duration_s {
             s.duration_s = d;
@@ -270,6 +318,7 @@ fn simulate_scene(a: &SimArgs, log: Option<PathBuf>) -> anyhow::Result<SceneRun>
     let progress = a.realtime && !a.teleop && std::io::stderr().is_terminal();
     let run = || {
         let runner = Runner::new(&s)
+            .variation(drawn.map(|d| d.1))
             .telemetry(log)
             .live(a.live.clone())
             .log_args(std::env::args().skip_while(|x| x != "sim").collect())
@@ -403,14 +452,23 @@ pub fn run(a: SimArgs) -> anyhow::Result<()> {
     if let Some(d) = drawn {
         d?;
     }
+    let drawn = randomized(&a)?;
     if a.json {
         if let Some(p) = &a.log {
             super::output::write_summary_file(p, &r)?;
         }
-        super::output::out(&format!("{}\n", r.to_json()));
+        let mut j = r.to_json();
+        if let (Some(m), Some((ranges, v, _))) = (j.as_object_mut(), &drawn) {
+            m.insert("randomize".into(), serde_json::to_value(ranges)?);
+            m.insert("variation".into(), serde_json::to_value(v)?);
+        }
+        super::output::out(&format!("{j}\n"));
         return super::output::sim_exit(&r);
     }
     let mut text = r.to_string();
+    if let Some((_, v, friction)) = &drawn {
+        text.push_str(&variation_line(a.seed, v, *friction));
+    }
     for line in r.walk_lines() {
         text.push_str(&line);
         text.push('\n');
