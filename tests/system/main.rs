@@ -19,6 +19,7 @@ mod cpg_observe;
 mod fault_isolation;
 mod faults;
 mod inputs;
+mod lean_trim;
 mod logs;
 mod navigation;
 mod odometry;

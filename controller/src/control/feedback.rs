@@ -1,6 +1,6 @@
 //! Sensory feedback on the gait (`[feedback]` of the control config; each part switchable,
-//! gains in config; off unless the config switches it on, and the shipped configs switch on the
-//! gyro balance, the step adjustment and the stability stop):
+//! gains in config; off unless the config switches it on; the shipped configs switch on the
+//! fall detector and the lean trim, and leave the rest off):
 //!
 //! - **Phase resetting** (`[feedback.phase_reset]`): entrainment of the oscillators by foot
 //!   contact. During a calibration window after the gait has faded in, the oscillator phase at
@@ -23,6 +23,9 @@
 //!   phase may advance after a backward push, and the knees may bend.
 //! - **Stability stop** (`[feedback.stop]`, [`super::stability_stop`]): a tilt or capture-point
 //!   error over its bound pauses the gait (stand), which resumes after a hold.
+//! - **Lean trim** (`[feedback.lean]`, [`super::lean_trim`]; run by the robot's loop beside
+//!   these): a lean back beyond the tolerance while standing tilts the robot forward through
+//!   both ankles for the run.
 //! - **Fall detector** (`[feedback.fall]`): torso tilt over `safety.max_tilt_rad` for
 //!   `safety.fall_ticks` ticks → the safe state (`safety.on_fall`). On by default.
 //!
@@ -63,6 +66,8 @@ pub struct FeedbackConfig {
     pub stop: super::stability_stop::StopConfig,
     /// Push recovery.
     pub recover: super::recovery::RecoverConfig,
+    /// Lean trim of a robot whose servos let it lean back while standing.
+    pub lean: super::lean_trim::LeanConfig,
 }
 
 /// `[feedback.phase_reset]`.
@@ -167,7 +172,8 @@ impl FeedbackConfig {
         self.gyro.validate()?;
         self.step.validate()?;
         self.stop.validate()?;
-        self.recover.validate()
+        self.recover.validate()?;
+        self.lean.validate()
     }
 }
 

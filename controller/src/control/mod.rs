@@ -45,6 +45,7 @@ pub mod control_loop;
 pub mod dead_reckoning;
 pub mod feedback;
 pub mod joint_plan;
+pub mod lean_trim;
 pub mod leg_joints;
 pub mod motion;
 pub mod navigation;

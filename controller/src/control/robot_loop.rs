@@ -3,8 +3,9 @@
 //! [`super::behaviour`] (schedule, heading) → [`super::feedback`] (phase reset; the torso against
 //! the gait's nominal, [`super::torso`]; the stability stop, [`super::stability_stop`]) → the
 //! generator's targets through the [`super::joint_plan`] → the balance corrections (gyro
-//! [`super::balance`], posture, step adjustment [`super::capture_point`]) → the safety filter →
-//! write the targets → a [`super::telemetry`] row. Buffers are sized at set-up; the tick
+//! [`super::balance`], posture, step adjustment [`super::capture_point`]) → the lean trim
+//! ([`super::lean_trim`]) → the safety filter (the lean trim measures the standing lean against
+//! its output) → write the targets → a [`super::telemetry`] row. Buffers are sized at set-up; the tick
 //! allocates nothing.
 
 use firmware_bridge::sensors::BoardReading;
@@ -15,6 +16,7 @@ use super::config::{ControlConfig, ControlConfigError, SafePolicy};
 use super::dead_reckoning::PoseTracker;
 use super::feedback::Feedback;
 use super::joint_plan::JointPlan;
+use super::lean_trim::LeanTrim;
 use super::motion::PoseMove;
 use super::odometry::Odometry;
 use super::plant::Plant;
@@ -63,6 +65,7 @@ pub struct RobotLoop {
     cmd: Vec<f64>,
     out: Vec<JointCommand>,
     feedback: Feedback,
+    lean: LeanTrim,
     behaviour: Behaviour,
     odometry: Odometry,
     pose: PoseTracker,
@@ -85,6 +88,7 @@ impl RobotLoop {
             let key = why.split_whitespace().next().unwrap_or("feedback").to_string();
             setup((key, why))
         })?;
+        let lean = LeanTrim::new(&cfg.feedback.lean, names).map_err(|why| setup(("feedback.lean".into(), why)))?;
         let start = generator
             .morph(r)
             .weights()
@@ -108,6 +112,7 @@ impl RobotLoop {
             cmd: vec![0.0; names.len()],
             out: vec![JointCommand::default(); names.len()],
             feedback,
+            lean,
             behaviour,
             // Mean speed from the end of the start-up ramp + gait fade on.
             odometry: Odometry::new(cfg.startup.ramp_s + cfg.startup.gait_fade_s),
@@ -200,7 +205,9 @@ impl RobotLoop {
         self.plan.command(gain, generator.targets(r), &mut self.cmd);
         self.apply_pose(c);
         self.feedback.correct(c.dt, gain, &mut self.cmd);
+        self.lean.apply(c.gain, &mut self.cmd);
         self.filter.filter(c.t, c.dt, &self.cmd, &mut self.out);
+        self.lean.observe(c.dt, c.gait_on, &self.sense.joints, &self.out);
         self.record_first_step();
         plant.actuate(r, &self.out)
     }
@@ -341,6 +348,7 @@ impl RobotLoop {
         s.estimate = self.pose.summary(&s.odometry);
         s.phase_resets = self.feedback.resets();
         s.stability_stops = self.feedback.stops();
+        s.lean_trim = self.lean.report();
         s.behaviour = self.behaviour.report();
         (s, self.failure.clone())
     }

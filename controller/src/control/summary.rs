@@ -133,6 +133,8 @@ pub struct RobotSummary {
     pub phase_resets: u64,
     /// The stability stop's pauses (`feedback.stop`).
     pub stability_stops: super::stability_stop::StopReport,
+    /// What the lean trim measured and applied (`[feedback.lean]`).
+    pub lean_trim: super::lean_trim::LeanReport,
     /// Ground-truth odometry up to the end or the fall (see [`super::odometry`]; all NaN
     /// without ground truth, e.g. on hardware).
     pub odometry: OdometrySummary,
