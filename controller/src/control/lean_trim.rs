@@ -16,13 +16,16 @@
 //! trim fades in with the gait (the start-up weight, not the stability stop's) and stays for the
 //! run.
 //!
+//! The joint directions are the OP3's ([`super::leg_joints`]), as for the other balance parts: on
+//! a robot whose pitch joints turn the other way, check them or switch the trim off.
+//!
 //! Units: radians, seconds; joint targets in the bus frame. Fixed-size state: the tick does not
 //! allocate.
 
 use firmware_bridge::{JointCommand, JointState};
 use serde::Deserialize;
 
-use super::leg_joints::{LegJoints, ANK_PITCH_SIGN, HIP_PITCH_SIGN, KNEE_SIGN};
+use super::leg_joints::{PitchJoints, ANK_PITCH_SIGN, HIP_PITCH_SIGN, KNEE_SIGN};
 
 /// `[feedback.lean]`.
 #[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
@@ -70,7 +73,7 @@ pub struct LeanReport {
 #[derive(Debug, Clone)]
 pub struct LeanTrim {
     cfg: LeanConfig,
-    legs: Option<LegJoints>,
+    legs: Option<PitchJoints>,
     /// Low-passed lean while standing, rad.
     lean: Option<f64>,
     /// Frozen trim once the gait runs, rad.
@@ -81,13 +84,13 @@ impl LeanTrim {
     /// The trim for bus joint `names` (an error names `feedback.lean` and the missing joints
     /// when it is on).
     pub fn new(cfg: &LeanConfig, names: &[String]) -> Result<Self, String> {
-        let legs = if cfg.enabled { Some(LegJoints::resolve("feedback.lean", names)?) } else { None };
+        let legs = if cfg.enabled { Some(PitchJoints::resolve("feedback.lean", names)?) } else { None };
         Ok(Self { cfg: *cfg, legs, lean: None, trim: None })
     }
 
     /// Per leg (right, left): hip pitch + knee + ankle pitch of `q` (bus order, rad), as
     /// rotations about +Y.
-    fn sagittal(legs: &LegJoints, q: impl Fn(usize) -> f64) -> [f64; 2] {
+    fn sagittal(legs: &PitchJoints, q: impl Fn(usize) -> f64) -> [f64; 2] {
         [0, 1].map(|i| {
             HIP_PITCH_SIGN[i] * q(legs.hip_pitch[i])
                 + KNEE_SIGN[i] * q(legs.knee[i])
@@ -168,7 +171,8 @@ mod tests {
         .collect()
     }
 
-    /// The OP3's stand pose (bus values) in the order of [`names`].
+    /// The OP3's stand pose (bus values) in the order of [`names`] (the roll joints are not
+    /// needed: a robot with pitch joints only is trimmed too).
     const STAND: [f64; 10] = [0.0, 0.0, 0.3, -0.3, -0.6, 0.6, -0.3, 0.3, 0.0, 0.0];
 
     /// The stand pose with every leg's ankle `sag` rad further back (p = +sag).
@@ -254,5 +258,9 @@ mod tests {
         let e = LeanTrim::new(&on, &["head_pan".to_string()]).unwrap_err();
         assert!(e.contains("feedback.lean"), "{e}");
         assert!(LeanTrim::new(&LeanConfig::default(), &["head_pan".to_string()]).is_ok());
+        // The pitch joints are enough (a planar leg, as the CAN example robot's).
+        let pitch: Vec<String> =
+            ["r_hip_pitch", "r_knee", "r_ank_pitch", "l_hip_pitch", "l_knee", "l_ank_pitch"].map(String::from).to_vec();
+        assert!(LeanTrim::new(&on, &pitch).is_ok());
     }
 }

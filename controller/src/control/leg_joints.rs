@@ -21,6 +21,41 @@ pub struct LegJoints {
     pub ank_roll: [usize; 2],
 }
 
+/// Bus indices of both legs' hip pitch, knee and ankle pitch: the sagittal chain, for the parts
+/// that need no roll joints.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct PitchJoints {
+    /// Hip pitch, (right, left).
+    pub hip_pitch: [usize; 2],
+    /// Knee.
+    pub knee: [usize; 2],
+    /// Ankle pitch.
+    pub ank_pitch: [usize; 2],
+}
+
+impl PitchJoints {
+    /// Resolves the six pitch joints in `names` (errors as [`LegJoints::resolve`]).
+    pub fn resolve(part: &str, names: &[String]) -> Result<PitchJoints, String> {
+        let [pr, pl, kr, kl, ar, al] =
+            find(part, names, ["r_hip_pitch", "l_hip_pitch", "r_knee", "l_knee", "r_ank_pitch", "l_ank_pitch"])?;
+        Ok(PitchJoints { hip_pitch: [pr, pl], knee: [kr, kl], ank_pitch: [ar, al] })
+    }
+}
+
+/// The bus indices of `wanted` in `names`; the error (for the config key `part`) names the
+/// missing ones and the bus joints there are.
+fn find<const N: usize>(part: &str, names: &[String], wanted: [&'static str; N]) -> Result<[usize; N], String> {
+    let missing: Vec<&str> = wanted.iter().copied().filter(|w| !names.iter().any(|x| x == w)).collect();
+    if !missing.is_empty() {
+        return Err(format!(
+            "{part} needs the bus joints {} (the robot has: {})",
+            missing.join(", "),
+            names.join(", ")
+        ));
+    }
+    Ok(wanted.map(|w| names.iter().position(|x| x == w).unwrap_or(0)))
+}
+
 /// Bus value per rad of p (about +Y) at the hip pitch, knee and ankle pitch, per leg.
 pub const HIP_PITCH_SIGN: [f64; 2] = [-1.0, 1.0];
 /// Knee: bus value per rad of flexion (p), per leg.
@@ -36,26 +71,29 @@ impl LegJoints {
     /// Resolves the ten leg joints in `names`; the error (for the config key `part`) names the
     /// missing ones and the bus joints there are.
     pub fn resolve(part: &str, names: &[String]) -> Result<LegJoints, String> {
-        let mut missing = Vec::new();
-        let mut get = |n: &'static str| match names.iter().position(|x| x == n) {
-            Some(i) => i,
-            None => {
-                missing.push(n);
-                0
-            }
-        };
-        let j = LegJoints {
-            hip_roll: [get("r_hip_roll"), get("l_hip_roll")],
-            hip_pitch: [get("r_hip_pitch"), get("l_hip_pitch")],
-            knee: [get("r_knee"), get("l_knee")],
-            ank_pitch: [get("r_ank_pitch"), get("l_ank_pitch")],
-            ank_roll: [get("r_ank_roll"), get("l_ank_roll")],
-        };
-        if missing.is_empty() {
-            Ok(j)
-        } else {
-            Err(format!("{part} needs the bus joints {} (the robot has: {})", missing.join(", "), names.join(", ")))
-        }
+        let [hr, hl, pr, pl, kr, kl, ar, al, rr, rl] = find(
+            part,
+            names,
+            [
+                "r_hip_roll",
+                "l_hip_roll",
+                "r_hip_pitch",
+                "l_hip_pitch",
+                "r_knee",
+                "l_knee",
+                "r_ank_pitch",
+                "l_ank_pitch",
+                "r_ank_roll",
+                "l_ank_roll",
+            ],
+        )?;
+        Ok(LegJoints {
+            hip_roll: [hr, hl],
+            hip_pitch: [pr, pl],
+            knee: [kr, kl],
+            ank_pitch: [ar, al],
+            ank_roll: [rr, rl],
+        })
     }
 
     /// How far each leg (right, left) is into its swing, 0..=1, from the commanded pose `cmds`
