@@ -134,8 +134,10 @@ fn the_push_recovery_catches_a_sideways_push_of_1_5_ns_that_falls_without_it() {
     for seed in [1, 7, 10] {
         let s = pushed(on.path(), seed, 1.5, "right");
         assert!(s.robots[0].fall_tick.is_none(), "seed {seed}: fell after 1.5 N·s to the right with the recovery\n{s}");
+        assert!(s.robots[0].push_recoveries >= 1, "seed {seed}: the recovery started (and is counted)");
     }
     let s = pushed(off.path(), 10, 1.5, "right");
+    assert_eq!(s.robots[0].push_recoveries, 0, "off: no recovery counted");
     assert!(
         s.robots[0].fall_tick.is_some(),
         "seed 10 should fall after 1.5 N·s to the right without the recovery\n{s}"

@@ -349,6 +349,7 @@ impl RobotLoop {
         s.phase_resets = self.feedback.resets();
         s.stability_stops = self.feedback.stops();
         s.lean_trim = self.lean.report();
+        s.push_recoveries = self.feedback.recoveries();
         s.behaviour = self.behaviour.report();
         (s, self.failure.clone())
     }

@@ -135,6 +135,8 @@ pub struct RobotSummary {
     pub stability_stops: super::stability_stop::StopReport,
     /// What the lean trim measured and applied (`[feedback.lean]`).
     pub lean_trim: super::lean_trim::LeanReport,
+    /// Push recoveries started (`[feedback.recover]`).
+    pub push_recoveries: u64,
     /// Ground-truth odometry up to the end or the fall (see [`super::odometry`]; all NaN
     /// without ground truth, e.g. on hardware).
     pub odometry: OdometrySummary,
