@@ -78,8 +78,10 @@ pub fn readings(name: &str) -> Vec<Reading> {
     if out.is_empty() {
         let whole = w.concat();
         if bare.chars().all(|c| !c.is_uppercase()) && whole.len() > 3 {
-            if let Some(s) = side_word(&whole[..1]) {
-                out.push((s, whole[1..].to_string()));
+            // The first character, whatever its width in bytes (a mutated or non-ASCII name).
+            let first = whole.chars().next().map_or(0, char::len_utf8);
+            if let Some(s) = side_word(&whole[..first]) {
+                out.push((s, whole[first..].to_string()));
             }
         }
         out.push((Side::Centre, whole));
@@ -100,6 +102,14 @@ pub fn alias_matches(alias: &str, file: &str) -> bool {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_name_starting_with_a_wide_character_is_read_without_a_panic() {
+        // Found by `demo_proptest::mutated_files_never_panic`: the one-letter side prefix was
+        // cut at byte 1, inside a multi-byte character.
+        assert_eq!(readings("\u{FFFD}ips"), vec![(Side::Centre, "\u{FFFD}ips".to_string())]);
+        assert!(readings("lhips").contains(&(Side::Left, "hips".into())));
+    }
 
     #[test]
     fn conventions_read_alike() {
