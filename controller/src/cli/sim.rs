@@ -291,17 +291,17 @@ fn variation_line(seed: u64, v: &Variation, friction: f64) -> String {
 }
 
 /// Runs the scenario of `a` with its outputs (telemetry to `log`, which may differ from
-/// `a.log` for `--plot`).
-fn simulate(a: &SimArgs, log: Option<PathBuf>) -> anyhow::Result<Report> {
-    Ok(simulate_scene(a, log)?.report)
+/// `a.log` for `--plot`), every robot varied by `random` (the variation and floor friction of
+/// `--randomize`, see [`randomized`]).
+fn simulate(a: &SimArgs, log: Option<PathBuf>, random: Option<(Variation, f64)>) -> anyhow::Result<Report> {
+    Ok(simulate_scene(a, log, random)?.report)
 }
 
 /// [`simulate`] with the scene's measurements (a scene file's `[scene] duration_s` applies
 /// without `--duration`).
-fn simulate_scene(a: &SimArgs, log: Option<PathBuf>) -> anyhow::Result<SceneRun> {
+fn simulate_scene(a: &SimArgs, log: Option<PathBuf>, random: Option<(Variation, f64)>) -> anyhow::Result<SceneRun> {
     let mut s = Scenario::from(a);
-    let drawn = randomized(a)?;
-    if let Some((_, _, friction)) = drawn {
+    if let Some((_, friction)) = random {
         s.perturbations.friction = Some(friction);
     }
     if let (Some(p), None) = (&a.scene, a.duration) {
@@ -318,7 +318,7 @@ fn simulate_scene(a: &SimArgs, log: Option<PathBuf>) -> anyhow::Result<SceneRun>
     let progress = a.realtime && !a.teleop && std::io::stderr().is_terminal();
     let run = || {
         let runner = Runner::new(&s)
-            .variation(drawn.map(|d| d.1))
+            .variation(random.map(|d| d.0))
             .telemetry(log)
             .live(a.live.clone())
             .log_args(std::env::args().skip_while(|x| x != "sim").collect())
@@ -383,7 +383,8 @@ fn with_progress<R>(live: &crate::control::status::LiveStatus, duration_s: f64, 
 
 /// `synergait sim --scene FILE`: the run, the scene's figures, the path plot.
 fn run_scene(a: &SimArgs) -> anyhow::Result<()> {
-    let run = simulate_scene(a, a.log.clone())?;
+    // (--randomize is refused with --scene.)
+    let run = simulate_scene(a, a.log.clone(), None)?;
     let r = &run.report;
     if let Some(svg) = &a.plot {
         let title = format!(
@@ -439,7 +440,8 @@ pub fn run(a: SimArgs) -> anyhow::Result<()> {
         (Some(_), None) => Some(std::env::temp_dir().join(format!("synergait-plot-{}.csv", std::process::id()))),
         _ => None,
     };
-    let r = simulate(&a, a.log.clone().or_else(|| temp.clone()));
+    let random = randomized(&a)?;
+    let r = simulate(&a, a.log.clone().or_else(|| temp.clone()), random.as_ref().map(|&(_, v, f)| (v, f)));
     let drawn = match (&r, &a.plot, a.log.as_ref().or(temp.as_ref())) {
         (Ok(_), Some(svg), Some(csv)) => Some(plot_walk(&a, csv, svg)),
         _ => None,
@@ -452,13 +454,12 @@ pub fn run(a: SimArgs) -> anyhow::Result<()> {
     if let Some(d) = drawn {
         d?;
     }
-    let drawn = randomized(&a)?;
     if a.json {
         if let Some(p) = &a.log {
             super::output::write_summary_file(p, &r)?;
         }
         let mut j = r.to_json();
-        if let (Some(m), Some((ranges, v, _))) = (j.as_object_mut(), &drawn) {
+        if let (Some(m), Some((ranges, v, _))) = (j.as_object_mut(), &random) {
             m.insert("randomize".into(), serde_json::to_value(ranges)?);
             m.insert("variation".into(), serde_json::to_value(v)?);
         }
@@ -466,7 +467,7 @@ pub fn run(a: SimArgs) -> anyhow::Result<()> {
         return super::output::sim_exit(&r);
     }
     let mut text = r.to_string();
-    if let Some((_, v, friction)) = &drawn {
+    if let Some((_, v, friction)) = &random {
         text.push_str(&variation_line(a.seed, v, *friction));
     }
     for line in r.walk_lines() {

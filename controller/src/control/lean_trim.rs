@@ -12,9 +12,8 @@
 //! the lean is frozen. A lean within `tolerance_rad` is left alone (the compliance the gait was
 //! tuned with: the nominal robots lean less, so on them the trim is 0 and nothing changes); a
 //! larger one is trimmed down to `target_rad`, by at most `max_rad`, through both ankle pitches,
-//! which tilts the whole robot forward (or back) about its ankles. The
-//! trim fades in with the gait (the start-up weight, not the stability stop's) and stays for the
-//! run.
+//! which tilts the whole robot forward (or back) about its ankles. The trim fades in with the
+//! gait (the start-up weight, not the stability stop's) and stays for the run.
 //!
 //! The joint directions are the OP3's ([`super::leg_joints`]), as for the other balance parts: on
 //! a robot whose pitch joints turn the other way, check them or switch the trim off.
@@ -151,25 +150,8 @@ impl LeanTrim {
 
 #[cfg(test)]
 mod tests {
+    use super::super::leg_joints::tests::names;
     use super::*;
-
-    fn names() -> Vec<String> {
-        [
-            "r_hip_roll",
-            "l_hip_roll",
-            "r_hip_pitch",
-            "l_hip_pitch",
-            "r_knee",
-            "l_knee",
-            "r_ank_pitch",
-            "l_ank_pitch",
-            "r_ank_roll",
-            "l_ank_roll",
-        ]
-        .iter()
-        .map(|s| s.to_string())
-        .collect()
-    }
 
     /// The OP3's stand pose (bus values) in the order of [`names`] (the roll joints are not
     /// needed: a robot with pitch joints only is trimmed too).

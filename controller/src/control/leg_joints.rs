@@ -67,26 +67,26 @@ pub const HIP_ROLL_SIGN: [f64; 2] = [-1.0, -1.0];
 /// Ankle roll: bus value per rad of r, per leg.
 pub const ANK_ROLL_SIGN: [f64; 2] = [1.0, 1.0];
 
+/// The ten leg joints' OP3 bus names, in [`LegJoints::resolve`]'s order: r/l hip roll, r/l hip
+/// pitch, r/l knee, r/l ankle pitch, r/l ankle roll.
+pub const LEG_NAMES: [&str; 10] = [
+    "r_hip_roll",
+    "l_hip_roll",
+    "r_hip_pitch",
+    "l_hip_pitch",
+    "r_knee",
+    "l_knee",
+    "r_ank_pitch",
+    "l_ank_pitch",
+    "r_ank_roll",
+    "l_ank_roll",
+];
+
 impl LegJoints {
     /// Resolves the ten leg joints in `names`; the error (for the config key `part`) names the
     /// missing ones and the bus joints there are.
     pub fn resolve(part: &str, names: &[String]) -> Result<LegJoints, String> {
-        let [hr, hl, pr, pl, kr, kl, ar, al, rr, rl] = find(
-            part,
-            names,
-            [
-                "r_hip_roll",
-                "l_hip_roll",
-                "r_hip_pitch",
-                "l_hip_pitch",
-                "r_knee",
-                "l_knee",
-                "r_ank_pitch",
-                "l_ank_pitch",
-                "r_ank_roll",
-                "l_ank_roll",
-            ],
-        )?;
+        let [hr, hl, pr, pl, kr, kl, ar, al, rr, rl] = find(part, names, LEG_NAMES)?;
         Ok(LegJoints {
             hip_roll: [hr, hl],
             hip_pitch: [pr, pl],
@@ -122,21 +122,7 @@ pub(crate) mod tests {
     /// Bus order of the leg tests: r/l hip roll, r/l hip pitch, r/l knee, r/l ankle pitch, r/l
     /// ankle roll.
     pub(crate) fn names() -> Vec<String> {
-        [
-            "r_hip_roll",
-            "l_hip_roll",
-            "r_hip_pitch",
-            "l_hip_pitch",
-            "r_knee",
-            "l_knee",
-            "r_ank_pitch",
-            "l_ank_pitch",
-            "r_ank_roll",
-            "l_ank_roll",
-        ]
-        .iter()
-        .map(|s| s.to_string())
-        .collect()
+        LEG_NAMES.map(String::from).to_vec()
     }
 
     #[test]
