@@ -17,7 +17,7 @@ use firmware_bridge::tools;
 use firmware_bridge::{JointCommand, JointState, RobotConfig, ServoBus};
 use synergait::control::StopReason;
 use synergait::scenario::sim::PushSpec;
-use synergait::scenario::twin::{Twin, TwinOptions};
+use synergait::scenario::twin::{SafeKind, Twin, TwinOptions};
 use synergait_sim::perturb::PushDirection;
 use synergait_system_tests as common;
 
@@ -368,6 +368,54 @@ fn one_servo_torque_off_leaves_only_its_joint_limp() {
     }
     assert_eq!(twin.twin_report().limp_joints, 0);
     assert!(twin.world().joint_torque(0).unwrap().iter().all(|&t| t));
+}
+
+/// Every servo's Present Position read over the bus, ticks (bus order of the twin's report).
+fn present_ticks(link: &mut firmware_bridge::dynamixel::fast_sync_read::Link, ids: &[u8]) -> Vec<i32> {
+    ids.iter()
+        .map(|&id| {
+            let (p, err) = tools::read_register(link, id, addr::PRESENT_POSITION, 4).unwrap();
+            assert_eq!(err, 0, "servo {id}");
+            i32::from_le_bytes([p[0], p[1], p[2], p[3]])
+        })
+        .collect()
+}
+
+/// A host that holds and then switches torque off between two of the twin's samples (a run that
+/// ends at once after a fall, on a loaded machine) is seen holding first, not just limp.
+#[test]
+fn a_hold_then_torque_off_between_two_samples_is_seen_as_the_hold() {
+    let (mut twin, mut link) = powered_twin(None);
+    tools::torque_all(&mut link, true).unwrap();
+    twin.settle();
+    for _ in 0..steps(&twin, 0.5) {
+        twin.step().unwrap();
+    }
+    let ids: Vec<u8> = twin.twin_report().joints.iter().map(|j| j.id).collect();
+    // Goals 40 ticks (3.5 degrees) past where each servo is: the servos move, no safe state.
+    for (&id, p) in ids.iter().zip(present_ticks(&mut link, &ids)) {
+        assert_eq!(tools::write_register(&mut link, id, addr::GOAL_POSITION, &(p + 40).to_le_bytes()).unwrap(), 0);
+    }
+    twin.settle();
+    for _ in 0..steps(&twin, 0.2) {
+        twin.step().unwrap();
+    }
+    assert_eq!(twin.twin_report().safe_state, None, "following new goals is not a safe state");
+    // The hold (goals at the positions just read), then torque off, with no twin step between.
+    for (&id, p) in ids.iter().zip(present_ticks(&mut link, &ids)) {
+        assert_eq!(tools::write_register(&mut link, id, addr::GOAL_POSITION, &p.to_le_bytes()).unwrap(), 0);
+    }
+    tools::torque_all(&mut link, false).unwrap();
+    twin.settle();
+    let tick = twin.world().ticks();
+    for _ in 0..steps(&twin, 0.1) {
+        twin.step().unwrap();
+    }
+    let r = twin.twin_report();
+    let seen = r.safe_state.unwrap_or_else(|| panic!("a safe state: {r:?}"));
+    assert_eq!(seen.kind, SafeKind::Hold, "{r:?}");
+    assert!(seen.tick <= tick + 1, "seen at the first step after the writes ({tick}): {seen:?}");
+    assert_eq!(r.limp_joints, 20, "and torque off after it: {r:?}");
 }
 
 /// The shipped control config with `changes` (text replacements), its relative paths made

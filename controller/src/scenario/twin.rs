@@ -30,7 +30,10 @@
 //!    and whether the servos are in a safe state ([`SafeSeen`]): every servo's torque off, or
 //!    every servo with torque holding still — its goal equal to a present position the twin
 //!    published in the last [`HOLD_HISTORY_S`] seconds, as the Dynamixel backend's hold writes it,
-//!    and unchanged since.
+//!    and unchanged since. A servo whose torque a write switched off since the last exchange is
+//!    first judged as it was just before, with torque and the goal it held then
+//!    ([`firmware_bridge::emulator::Servo::take_goal_at_torque_off`]): a hold followed by torque
+//!    off within one physics step (a host that holds and then exits) is seen as the hold it was.
 //!
 //! **A simulation gone unstable** (MuJoCo's `Nan, Inf or huge value in QACC … The simulation
 //! is unstable` warning during step 3, after which MuJoCo has reset the world's state): the
@@ -282,6 +285,12 @@ pub struct Twin {
     safe_seen: Option<SafeSeen>,
     /// The goals a hold began with.
     held_goals: Vec<i32>,
+    /// Per servo: the goal it held when a write switched its torque off since the last
+    /// exchange (ticks).
+    goals_at_off: Vec<Option<i32>>,
+    /// Scratch copies of `torque` and `goals` (no allocation per step).
+    spare_torque: Vec<bool>,
+    spare_goals: Vec<i32>,
     forces: Vec<f64>,
     physics_start: Option<Instant>,
     exchanges: u64,
@@ -440,6 +449,9 @@ impl Twin {
             published_n: 0,
             safe_seen: None,
             held_goals: vec![0; n],
+            goals_at_off: vec![None; n],
+            spare_torque: vec![false; n],
+            spare_goals: vec![0; n],
             forces: vec![0.0; n],
             physics_start: None,
             exchanges: 0,
@@ -541,6 +553,9 @@ impl Twin {
             if self.torque[i] != self.sim_torque[i] {
                 self.set_sim_torque(i, self.torque[i])?;
             }
+        }
+        if self.goals_at_off.iter().any(Option::is_some) {
+            self.watch_before_torque_off();
         }
         self.watch_safe_state(any);
         for i in 0..self.links.len() {
@@ -707,14 +722,17 @@ impl Twin {
         let slot = self.published_n % self.hold_history;
         self.published_n += 1;
         let published = self.links.iter().zip(&self.present).zip(self.published.chunks_mut(self.hold_history));
-        for (((l, p), ring), (goal, torque)) in published.zip(self.goals.iter_mut().zip(self.torque.iter_mut())) {
+        let read = self.goals.iter_mut().zip(self.torque.iter_mut()).zip(self.goals_at_off.iter_mut());
+        for (((l, p), ring), ((goal, torque), at_off)) in published.zip(read) {
             ring[slot] = p.ticks;
             if let Some(s) = chain.servo_mut(l.id) {
                 s.set_present(p.ticks, p.velocity, p.current);
                 *goal = s.get(addr::GOAL_POSITION, 4) as i32;
                 *torque = powered && s.torque_on();
+                *at_off = s.take_goal_at_torque_off();
             } else {
                 *torque = false;
+                *at_off = None;
             }
         }
         if let Some(o) = chain.opencr_mut() {
@@ -807,6 +825,23 @@ impl Twin {
             }
             Some(_) => {}
         }
+    }
+
+    /// Some servo's torque was switched off since the last exchange: watch the state just
+    /// before, those servos with torque and the goal they held (module docs, step 3).
+    fn watch_before_torque_off(&mut self) {
+        self.spare_torque.copy_from_slice(&self.torque);
+        self.spare_goals.copy_from_slice(&self.goals);
+        for ((t, g), off) in self.torque.iter_mut().zip(self.goals.iter_mut()).zip(&self.goals_at_off) {
+            if let Some(goal) = *off {
+                *t = true;
+                *g = goal;
+            }
+        }
+        let any = self.torque.iter().any(|&t| t);
+        self.watch_safe_state(any);
+        std::mem::swap(&mut self.torque, &mut self.spare_torque);
+        std::mem::swap(&mut self.goals, &mut self.spare_goals);
     }
 
     /// What only the twin sees, now (see [`TwinReport`]).

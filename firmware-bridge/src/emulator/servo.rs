@@ -17,6 +17,9 @@ pub struct Servo {
     last_heard_s: f64,
     /// Fault injection: the servo answers nothing.
     pub silent: bool,
+    /// Goal Position (ticks) the servo was holding when a write last switched its torque off,
+    /// until [`Self::take_goal_at_torque_off`] reads it.
+    goal_at_torque_off: Option<i32>,
 }
 
 fn set_le(table: &mut [u8], a: u16, size: u8, v: i64) {
@@ -44,6 +47,7 @@ impl Servo {
             registered: None,
             last_heard_s: 0.0,
             silent: false,
+            goal_at_torque_off: None,
         };
         s.factory_reset(0xFF);
         s.table[usize::from(addr::ID)] = id;
@@ -229,6 +233,7 @@ impl Servo {
 
     /// Apply a write that passed [`Self::check_write`].
     pub fn apply_write(&mut self, a: u16, data: &[u8]) {
+        let (was_on, goal_before) = (self.torque_on(), self.get(addr::GOAL_POSITION, 4) as i32);
         for (k, &b) in data.iter().enumerate() {
             let x = usize::from(a) + k;
             match self.indirect_target(x as u16) {
@@ -239,6 +244,9 @@ impl Servo {
             }
         }
         let torque_written = (usize::from(a)..usize::from(a) + data.len()).contains(&usize::from(addr::TORQUE_ENABLE));
+        if torque_written && was_on && !self.torque_on() {
+            self.goal_at_torque_off = Some(goal_before);
+        }
         if torque_written && self.torque_on() {
             // Torque on: the servo holds where it is unless a goal arrives.
             let goal_written =
@@ -247,6 +255,14 @@ impl Servo {
                 self.set(addr::GOAL_POSITION, 4, self.position.round() as i64);
             }
         }
+    }
+
+    /// The Goal Position (ticks) this servo held when a write last switched its torque off, if
+    /// one did since the last call (then it is cleared). An observer that samples the table
+    /// periodically (the physics twin) sees with it a goal that was written and followed
+    /// between two samples, such as a hold just before the torque went off.
+    pub fn take_goal_at_torque_off(&mut self) -> Option<i32> {
+        self.goal_at_torque_off.take()
     }
 
     /// Check and apply a write.
@@ -398,6 +414,19 @@ mod tests {
         assert_eq!(s.write(addr::OPERATING_MODE, &[3]), Err(status_error::ACCESS));
         assert_eq!(s.write(addr::PRESENT_POSITION, &[0, 0, 0, 0]), Err(status_error::ACCESS));
         assert_eq!(s.write(addr::TORQUE_ENABLE, &[2]), Err(status_error::DATA_RANGE));
+    }
+
+    #[test]
+    fn a_torque_off_write_keeps_the_goal_it_ended_until_read() {
+        let mut s = Servo::new(1, 2048);
+        s.write(addr::TORQUE_ENABLE, &[1]).unwrap();
+        s.write(addr::GOAL_POSITION, &2100i32.to_le_bytes()).unwrap();
+        assert_eq!(s.take_goal_at_torque_off(), None, "torque is still on");
+        s.write(addr::TORQUE_ENABLE, &[0]).unwrap();
+        assert_eq!(s.take_goal_at_torque_off(), Some(2100));
+        assert_eq!(s.take_goal_at_torque_off(), None, "read once");
+        s.write(addr::TORQUE_ENABLE, &[0]).unwrap();
+        assert_eq!(s.take_goal_at_torque_off(), None, "it was already off");
     }
 
     #[test]
