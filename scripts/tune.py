@@ -31,9 +31,10 @@ journal:PATH (Optuna's JournalStorage on a file, e.g. on a shared file system). 
 names the same storage and --study tunes the same study (load_if_exists), on one machine
 (--workers K starts K local worker processes) or on many. --trials is per worker.
 
---servo xm430 runs the study on the realistic XM430-W350 servo model: a variant of the scene's sim
-robot config with the xm430 `[servo]` block active (and its scene and control config) is written
-into the temporary folder; --servo flat the flat model; without --servo the robot config as it is.
+--servo xm430 runs the study on the realistic XM430-W350 servo model: a variant of the control
+config's scene with the servo file config/robots/servo-xm430.toml on every robot (`servo = ...`)
+is written into the temporary folder; --servo flat the robot configs' own servo tables (which must
+be flat); without --servo the scene as it is.
 
 --evaluate scores the best trial (or --trial N; trial 0 of a new study is the gait file's own
 values) again, e.g. on a longer suite or on the other servo model, without changing any file.
@@ -68,6 +69,7 @@ VENV = Path(os.environ.get("SYNERGAIT_TUNE_VENV", ROOT / "out" / "tune-venv"))
 DEFAULT_GAIT = ROOT / "config" / "gaits" / "op3-walk.toml"
 DEFAULT_MODEL = ROOT / "config" / "models" / "op3-walk.toml"
 MAKE_MODEL = ROOT / "scripts" / "make-walk-model.sh"
+SERVO_XM430 = ROOT / "config" / "robots" / "servo-xm430.toml"
 
 # The tuned `[walk]` keys: default range and step. Limits: what the pattern generator accepts
 # (controller/src/pattern/config.rs), so a bad --space is refused before a trial runs.
@@ -184,7 +186,7 @@ def set_keys(text, table, values, path_for_errors):
     return text[:start] + body + text[end:]
 
 
-PATH_KEYS = ("model", "cpg", "scene", "robot", "config", "mjcf")
+PATH_KEYS = ("model", "cpg", "scene", "robot", "config", "mjcf", "servo")
 
 
 def absolutize(text, base):
@@ -198,36 +200,20 @@ def absolutize(text, base):
 
 
 def servo_variant(text, model, path):
-    """The sim robot config text with the `[servo]` block of `model` active (the other commented)."""
-    lines = text.split("\n")
-    blocks = []  # (first, last, commented, model)
-    i = 0
-    while i < len(lines):
-        m = re.match(r"^(#\s*)?\[servo\]", lines[i])
-        if m:
-            commented = m.group(1) is not None
-            j = i + 1
-            pat = r"^#\s*\w+\s*=" if commented else r"^\w+\s*="
-            while j < len(lines) and re.match(pat, lines[j]):
-                j += 1
-            body = "\n".join(lines[i:j])
-            mm = re.search(r'model\s*=\s*"(\w+)"', body)
-            blocks.append((i, j, commented, mm.group(1) if mm else "flat"))
-            i = j
-        else:
-            i += 1
-    chosen = [b for b in blocks if b[3] == model]
-    if not chosen:
-        have = ", ".join(b[3] for b in blocks) or "none"
-        die(f"{path}: no [servo] block with model = \"{model}\" (active or commented; found: {have})")
-    out = list(lines)
-    for first, last, commented, name in blocks:
-        for k in range(first, last):
-            if name == model and commented:
-                out[k] = re.sub(r"^#\s?", "", lines[k])
-            elif name != model and not commented:
-                out[k] = "# " + lines[k]
-    return "\n".join(out)
+    """The scene file text (of `path`) with every robot on `model`'s servos: xm430 puts the shipped
+    servo file into each [[robot]] and [grid] entry, flat drops their servo files (the robot
+    configs' own `[servo]` tables, which must then be flat)."""
+    text = re.sub(r"^\s*servo\s*=[^\n]*\n?", "", text, flags=re.M)
+    if model == "xm430":
+        return re.sub(r"^(\[\[robot\]\]|\[grid\])[^\n]*\n",
+                      lambda m: f'{m.group(0)}servo = "{SERVO_XM430}"\n', text, flags=re.M)
+    data = tomllib.loads(text)
+    for entry in data.get("robot", []) + ([data["grid"]] if "grid" in data else []):
+        robot = (path.parent / entry["config"]).resolve()
+        own = tomllib.loads(robot.read_text()).get("servo", {}).get("model", "flat")
+        if own != "flat":
+            die(f"--servo flat: {robot}'s own [servo] is model = \"{own}\", not flat")
+    return text
 
 
 # ---------------------------------------------------------------- the search space
@@ -322,16 +308,7 @@ class Setup:
         if a.servo:
             data = tomllib.loads(base.read_text())
             scene_path = (base.parent / data["scene"]).resolve()
-            scene = tomllib.loads(scene_path.read_text())
-            robots = {(scene_path.parent / r["config"]).resolve() for r in scene.get("robot", [])}
-            stext = scene_path.read_text()
-            for k, rp in enumerate(sorted(robots)):
-                variant = self.tmp / f"robot-{k}-{a.servo}.toml"
-                variant.write_text(absolutize(servo_variant(rp.read_text(), a.servo, rp), rp.parent))
-                stext = re.sub(r'^(\s*config\s*=\s*)"([^"]+)"',
-                               lambda m, rp=rp, v=variant: f'{m.group(1)}"{v}"'
-                               if (scene_path.parent / m.group(2)).resolve() == rp else m.group(0),
-                               stext, flags=re.M)
+            stext = servo_variant(scene_path.read_text(), a.servo, scene_path)
             scene_variant = self.tmp / f"scene-{a.servo}.toml"
             scene_variant.write_text(absolutize(stext, scene_path.parent))
             self.text = re.sub(r'^(\s*scene\s*=\s*)"[^"]+"', lambda m: f'{m.group(1)}"{scene_variant}"',

@@ -20,30 +20,13 @@ fn robot() -> RobotConfig {
     RobotConfig::load(p).expect("config/robots/op3-sim.toml")
 }
 
-/// The same robot on the realistic servo model: `op3-sim.toml` with its commented xm430
-/// `[servo]` block in place of the flat one (the per-physics-step PWM saturation and
-/// torque–speed curve run in every step).
+/// The same robot on the realistic servo model, as `config/scenes/op3-xm430.toml` places it
+/// (the servo file `servo-xm430.toml` in place of the flat `[servo]`; the per-physics-step PWM
+/// saturation and torque–speed curve run in every step).
 fn robot_xm430() -> RobotConfig {
-    let p = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../config/robots/op3-sim.toml");
-    let text = std::fs::read_to_string(&p).expect("config/robots/op3-sim.toml");
-    // Before the flat block, in it (dropped), in the commented block (uncommented), after.
-    let (mut out, mut part) = (String::new(), 0);
-    for line in text.lines() {
-        part = match part {
-            0 if line.starts_with("[servo]") => 1,
-            1 if line.starts_with("# [servo]") => 2,
-            2 if !line.starts_with("# ") => 3,
-            p => p,
-        };
-        match part {
-            1 => continue,
-            2 => out.push_str(&line[2..]),
-            _ => out.push_str(line),
-        }
-        out.push('\n');
-    }
-    let cfg = RobotConfig::parse(&out, &p).expect("the xm430 variant of op3-sim.toml");
-    assert!(matches!(cfg.servo.model, ServoModel::Xm430(_)), "op3-sim.toml's commented block is the xm430 one");
+    let p = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../config/scenes/op3-xm430.toml");
+    let cfg = SceneConfig::load(p).expect("config/scenes/op3-xm430.toml").robots.remove(0).robot;
+    assert!(matches!(cfg.servo.model, ServoModel::Xm430(_)), "the xm430 scene's servo file is the xm430 one");
     cfg
 }
 

@@ -4,8 +4,12 @@
 //! MJCF joint and actuator names, direction sign and zero offset, the standing pose, the IMU, the
 //! feet and servo parameters. See `config/robots/op3-sim.toml` and `config/robots/menagerie-op3-sim.toml`.
 //!
+//! A **servo file** holds one `[servo]` table (the keys of a robot config's); a scene puts it in
+//! place of a robot's own with `servo = "…"` in its `[[robot]]` or `[grid]` entry. See
+//! `config/robots/servo-xm430.toml` and `config/scenes/op3-xm430.toml`.
+//!
 //! A **scene config** sets the physics and control periods, places robots (each with an optional
-//! `task` table the controller reads) and static obstacles, and may carry a `[scene]` table saying
+//! `task` table the controller reads, and an optional servo file) and static obstacles, and may carry a `[scene]` table saying
 //! what the scene is and measures (also read by the controller). See `config/scenes/op3.toml` and
 //! `config/scenes/crowd.toml`.
 
@@ -139,6 +143,13 @@ struct RobotFile {
     joint: Vec<JointFile>,
 }
 
+/// A servo file: one `[servo]` table.
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ServoOnlyFile {
+    servo: ServoFile,
+}
+
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
 struct ImuFile {
@@ -261,13 +272,17 @@ fn servo_config(path: &Path, f: &ServoFile) -> Result<ServoConfig> {
         other => return Err(field(path, "servo.model", format!("expected \"flat\" or \"xm430\", found \"{other}\""))),
     };
     let damping = non_negative(path, "servo.damping", f.damping)?;
+    let latency_ticks = f.latency_ticks.unwrap_or(1);
+    if latency_ticks > 64 {
+        return Err(field(path, "servo.latency_ticks", "must be at most 64"));
+    }
     Ok(ServoConfig {
         model,
         kp: positive(path, "servo.kp", f.kp)?,
         kv: non_negative(path, "servo.kv", f.kv)?,
         torque_limit: positive(path, "servo.torque_limit", f.torque_limit)?,
         velocity_limit: positive(path, "servo.velocity_limit", f.velocity_limit)?,
-        latency_ticks: f.latency_ticks.unwrap_or(1),
+        latency_ticks,
         damping: match model {
             ServoModel::Xm430(_) => Some(damping.unwrap_or(0.0)),
             ServoModel::Flat => damping,
@@ -277,7 +292,47 @@ fn servo_config(path: &Path, f: &ServoFile) -> Result<ServoConfig> {
     })
 }
 
+impl ServoConfig {
+    /// Loads a servo file: a TOML file with one `[servo]` table, the keys of a robot config's
+    /// (see [`crate::servo`]), checked as there; errors name `path` and the key.
+    pub fn load(path: impl AsRef<Path>) -> Result<Self> {
+        let path = path.as_ref();
+        let text = read(path)?;
+        Self::parse(&text, path)
+    }
+
+    /// Parses servo-file TOML `text` as if read from `path`.
+    pub fn parse(text: &str, path: &Path) -> Result<Self> {
+        if let Some((key, reason)) = firmware_bridge::toml_bounds::first_out_of_range(text) {
+            return Err(field(path, key, reason));
+        }
+        let f: ServoOnlyFile =
+            toml::from_str(text).map_err(|source| SimError::Toml { path: path.to_path_buf(), source })?;
+        servo_config(path, &f.servo)
+    }
+}
+
 impl RobotConfig {
+    /// This robot with `servo` (from the servo file `servo_path`) in place of its own `[servo]`
+    /// table. A flat servo is refused where a joint sets `position_p_gain` (an xm430 key).
+    pub fn with_servo(mut self, servo: ServoConfig, servo_path: &Path) -> Result<Self> {
+        if servo.model == ServoModel::Flat {
+            if let Some(j) = self.joints.iter().find(|j| j.position_p_gain.is_some()) {
+                return Err(field(
+                    servo_path,
+                    "servo.model",
+                    format!(
+                        "is \"flat\", but joint '{}' of {} sets `position_p_gain`, a key of `model = \"xm430\"`",
+                        j.name,
+                        self.path.display()
+                    ),
+                ));
+            }
+        }
+        self.servo = servo;
+        Ok(self)
+    }
+
     /// Loads a robot config from a TOML file. The MJCF path is resolved relative to the file.
     pub fn load(path: impl AsRef<Path>) -> Result<Self> {
         let path = path.as_ref();
@@ -311,9 +366,6 @@ impl RobotConfig {
             return Err(field(path, "feet", "`left` and `right` must each name at least one body"));
         }
         let servo = servo_config(path, &f.servo)?;
-        if servo.latency_ticks > 64 {
-            return Err(field(path, "servo.latency_ticks", "must be at most 64"));
-        }
         if f.joint.is_empty() {
             return Err(field(path, "joint", "at least one [[joint]] is needed"));
         }
@@ -509,6 +561,7 @@ struct ObstacleFile {
 #[serde(deny_unknown_fields)]
 struct PlacementFile {
     config: String,
+    servo: Option<String>,
     #[serde(default)]
     x: f64,
     #[serde(default)]
@@ -525,8 +578,22 @@ pub const MAX_GRID_ROBOTS: usize = 64;
 #[serde(deny_unknown_fields)]
 struct GridFile {
     config: String,
+    servo: Option<String>,
     count: usize,
     spacing: f64,
+}
+
+/// The robot config `config` placed by entry `entry` (`robot[i]`, `grid`) of the scene file
+/// `scene`, with the servo file `servo` in place of its `[servo]` table if given (both paths
+/// relative to the scene file).
+fn placed_robot(scene: &Path, entry: &str, config: &str, servo: Option<&str>) -> Result<RobotConfig> {
+    let robot = RobotConfig::load(resolve(scene, config))
+        .map_err(|e| field(scene, format!("{entry}.config"), e.to_string()))?;
+    let Some(servo) = servo else { return Ok(robot) };
+    let servo_path = resolve(scene, servo);
+    ServoConfig::load(&servo_path)
+        .and_then(|s| robot.with_servo(s, &servo_path))
+        .map_err(|e| field(scene, format!("{entry}.servo"), e.to_string()))
 }
 
 /// Checks and converts `[[obstacle]]` entry `k` of the scene file `path`.
@@ -623,8 +690,7 @@ impl SceneConfig {
             toml::from_str(&text).map_err(|source| SimError::Toml { path: path.to_path_buf(), source })?;
         let mut robots = Vec::new();
         for (i, p) in f.robot.into_iter().enumerate() {
-            let robot = RobotConfig::load(resolve(path, &p.config))
-                .map_err(|e| field(path, format!("robot[{i}].config"), e.to_string()))?;
+            let robot = placed_robot(path, &format!("robot[{i}]"), &p.config, p.servo.as_deref())?;
             for (n, v) in [("x", p.x), ("y", p.y), ("yaw", p.yaw)] {
                 if !v.is_finite() {
                     return Err(field(path, format!("robot[{i}].{n}"), "must be finite"));
@@ -661,8 +727,7 @@ impl SceneConfig {
                     format!("expected 1..={MAX_GRID_ROBOTS} robots, found {}", g.count),
                 ));
             }
-            let robot =
-                RobotConfig::load(resolve(path, &g.config)).map_err(|e| field(path, "grid.config", e.to_string()))?;
+            let robot = placed_robot(path, "grid", &g.config, g.servo.as_deref())?;
             robots.extend(Self::grid(robot, g.count, g.spacing).robots);
         }
         if robots.is_empty() {

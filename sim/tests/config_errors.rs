@@ -145,3 +145,60 @@ fn broken_mjcf_and_missing_root_body_are_load_errors() {
     let msg = err.to_string();
     assert!(msg.contains("bad-root.toml") && msg.contains("torso_link"), "{msg}");
 }
+
+/// A scene file in a temp dir placing the shipped project OP3 with the servo file `servo` (its
+/// text, written next to the scene as `servo.toml`); `robot_edit` edits the robot config.
+fn scene_with_servo(servo: &str, robot_edit: impl Fn(String) -> String) -> (tempfile::TempDir, PathBuf) {
+    let (dir, robot) = variant("robot.toml", robot_edit);
+    std::fs::write(dir.path().join("servo.toml"), servo).unwrap();
+    let scene = dir.path().join("scene.toml");
+    std::fs::write(&scene, format!("[[robot]]\nconfig = {:?}\nservo = \"servo.toml\"\n", robot.display().to_string()))
+        .unwrap();
+    (dir, scene)
+}
+
+#[test]
+fn a_scene_puts_the_shipped_xm430_servo_file_in_place_of_the_robots_own() {
+    let repo = common::repo();
+    let scene = SceneConfig::load(repo.join("config/scenes/op3-xm430.toml")).unwrap();
+    let own = common::own_op3();
+    let placed = &scene.robots[0].robot;
+    assert_eq!(own.servo.model, synergait_sim::servo::ServoModel::Flat, "the robot config's own servo");
+    let file = synergait_sim::ServoConfig::load(repo.join("config/robots/servo-xm430.toml")).unwrap();
+    assert!(matches!(file.model, synergait_sim::servo::ServoModel::Xm430(_)), "{file:?}");
+    assert_eq!(placed.servo, file);
+    assert_eq!((&placed.joints, &placed.mjcf), (&own.joints, &own.mjcf), "only the servo changes");
+    // The same file from a scene in another folder (paths relative to the scene file).
+    let text = std::fs::read_to_string(repo.join("config/robots/servo-xm430.toml")).unwrap();
+    let (_d, p) = scene_with_servo(&text, |t| t);
+    assert_eq!(SceneConfig::load(&p).unwrap().robots[0].robot.servo, file);
+}
+
+#[test]
+fn a_scenes_servo_file_errors_name_the_entry_the_file_and_the_key() {
+    for (servo, want) in [
+        ("[servo]\nmodel = \"xm430\"\nkp = 20.0\n", "servo.kp"),
+        ("[servo]\nmodel = \"stepper\"\n", "stepper"),
+        ("[servo]\nmodel = \"xm430\"\nlatency_ticks = 65\n", "servo.latency_ticks"),
+        ("model = \"xm430\"\n", "servo"),
+    ] {
+        let (_d, p) = scene_with_servo(servo, |t| t);
+        let e = SceneConfig::load(&p).unwrap_err().to_string();
+        assert!(e.contains("robot[0].servo") && e.contains("servo.toml") && e.contains(want), "{servo}: {e}");
+    }
+    // A flat servo file for a robot (on xm430 servos itself) whose knee sets an xm430 P gain.
+    let knee = "actuator = \"r_knee_act\"";
+    let (_d, p) = scene_with_servo("[servo]\nmodel = \"flat\"\n", |t| {
+        t.replacen("\nmodel = \"flat\"", "\nmodel = \"xm430\"", 1)
+            .replacen("\nkp = 21.1", "\n", 1)
+            .replacen("\ntorque_limit = 4.1", "\n", 1)
+            .replace(knee, &format!("{knee}\nposition_p_gain = 1600"))
+    });
+    let e = SceneConfig::load(&p).unwrap_err().to_string();
+    assert!(e.contains("robot[0].servo") && e.contains("'r_knee'") && e.contains("position_p_gain"), "{e}");
+    // A missing file.
+    let (_d, p) = scene_with_servo("", |t| t);
+    std::fs::remove_file(p.with_file_name("servo.toml")).unwrap();
+    let e = SceneConfig::load(&p).unwrap_err().to_string();
+    assert!(e.contains("robot[0].servo") && e.contains("cannot read") && e.contains("servo.toml"), "{e}");
+}

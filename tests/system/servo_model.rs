@@ -1,29 +1,25 @@
 //! The realistic servo model (XM430-W350: P loop → PWM → torque–speed curve at the supply
-//! voltage, the commented block of the sim robot configs) against the flat one (their default), the sim-to-real variation of a robot, and the servo
+//! voltage, the servo file `config/robots/servo-xm430.toml`) against the flat one (the sim robot
+//! configs' own), the sim-to-real variation of a robot, and the servo
 //! saturation share that `synergait sim --json` reports.
 
 use firmware_bridge::{JointCommand, JointState, ServoBus};
 use synergait_sim::perturb::{ImuNoise, Variation};
 use synergait_sim::servo::{MotorParams, ServoModel};
-use synergait_sim::{RobotConfig, World};
+use synergait_sim::{RobotConfig, SceneConfig, World};
 use synergait_system_tests::{allocations_so_far, root, BIN};
 
-/// The xm430 block commented in `config/robots/op3-sim.toml`, uncommented.
+/// The shipped servo file of the xm430 model, `config/robots/servo-xm430.toml` (one `[servo]`
+/// table).
 fn xm430_block() -> String {
-    let text = std::fs::read_to_string(root().join("config/robots/op3-sim.toml")).unwrap();
-    let start = text.find("# [servo]").expect("op3-sim.toml has the commented xm430 block");
-    text[start..]
-        .lines()
-        .take_while(|l| l.starts_with("# "))
-        .map(|l| l.trim_start_matches("# "))
-        .collect::<Vec<_>>()
-        .join("\n")
+    std::fs::read_to_string(root().join("config/robots/servo-xm430.toml")).unwrap()
 }
 
-/// The project OP3 on the xm430 model (the shipped robot config with its xm430 block).
+/// The project OP3 on the xm430 model, as the shipped scene `config/scenes/op3-xm430.toml`
+/// places it (the servo file in place of the robot config's flat `[servo]`).
 fn own_op3() -> RobotConfig {
-    let (_d, p) = with_servo(&xm430_block());
-    RobotConfig::load(&p).expect("the xm430 variant of op3-sim.toml loads")
+    let scene = SceneConfig::load(root().join("config/scenes/op3-xm430.toml")).expect("the xm430 scene loads");
+    scene.robots.into_iter().next().unwrap().robot
 }
 
 /// The shipped robot config with its `[servo]` table replaced by `servo` (written next to the
@@ -63,11 +59,9 @@ fn peak_speed(w: &mut World, name: &str, step: f64) -> f64 {
 }
 
 #[test]
-fn the_xm430_block_of_the_sim_robot_config_gives_the_gains_from_the_firmware_units() {
+fn the_xm430_servo_file_gives_the_gains_from_the_firmware_units() {
     let cfg = own_op3();
-    let ServoModel::Xm430(m) = cfg.servo.model else {
-        panic!("op3-sim.toml's xm430 block: expected model = \"xm430\"")
-    };
+    let ServoModel::Xm430(m) = cfg.servo.model else { panic!("servo-xm430.toml: expected model = \"xm430\"") };
     assert_eq!((m.supply_voltage, m.position_p_gain), (11.1, 800.0));
     let w = World::single(cfg).unwrap();
     let k = joint(&w, "r_knee");

@@ -284,3 +284,30 @@ fn sim_randomize_reruns_the_sweep_trial_of_its_seed() {
     let (ok, _, err) = run(&["sim", "--ranges", "x.toml", "--duration", "1"]);
     assert!(!ok && err.contains("--randomize"), "{err}");
 }
+
+#[test]
+fn sweep_and_sim_run_the_xm430_scene_and_sim_reruns_its_randomised_trial() {
+    // The shipped xm430 scene puts the realistic servo model under the default control config:
+    // the sweep's trial and `sim --randomize` with its seed walk the same to the bit, and not as
+    // the flat servos of the config's own scene do.
+    let scene = concat!(env!("CARGO_MANIFEST_DIR"), "/../config/scenes/op3-xm430.toml");
+    let trial = |extra: &[&str]| {
+        let sweep = ["sweep", "--randomize", "--trials", "1", "--seed", "5", "--push-trials", "0", "--duration", "4"];
+        let (ok, out, err) = run(&[&sweep[..], extra, &["--json"]].concat());
+        assert!(ok, "{err}");
+        serde_json::from_str::<serde_json::Value>(&out).unwrap()["trials"][0].clone()
+    };
+    let (xm430, flat) = (trial(&["--scene", scene]), trial(&[]));
+    assert_eq!(xm430["variation"], flat["variation"], "the scene does not change the draw");
+    assert_ne!(xm430["distance_m"], flat["distance_m"], "but the servos: {xm430} / {flat}");
+    let args =
+        ["sim", "--randomize", "--seed", "5", "--joint-noise", "0.05", "--duration", "4", "--json", "--scene", scene];
+    let o = std::process::Command::new(bin()).args(args).output().unwrap();
+    let sim: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(sim["variation"], xm430["variation"], "the sweep's draw: {sim}");
+    assert_eq!(sim["distance_m"], xm430["distance_m"], "the sweep's walk: {sim}");
+    assert_eq!(sim["servo_saturation"]["model"], "xm430", "{sim}");
+    let (ok, _, err) =
+        run(&["sweep", "--scene", "no-such-scene.toml", "--trials", "1", "--push-trials", "0", "--duration", "1"]);
+    assert!(!ok && err.contains("no-such-scene.toml"), "{err}");
+}

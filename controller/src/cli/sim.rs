@@ -19,7 +19,7 @@ use crate::scenario::{self, Perturbations, PushSpec, Report, Runner, Scenario};
 /// Arguments of `synergait sim`; [`Scenario::from`] turns them into the scenario they run.
 #[derive(Debug, Clone, clap::Args)]
 #[command(
-    after_help = "Examples:\n  synergait sim\n  synergait sim --duration 30 --robots 4 --log out.csv\n  synergait sim --realtime --stand\n  synergait sim --realtime --watch --duration 600   # edit the configs while it runs\n  synergait sim --realtime --view   # build with `--features viewer`\n  synergait sim --duration 10 --robots 4 --record out/frames   # PNG frames (+ sim.mp4 with ffmpeg)\n  synergait sim --scene config/scenes/crowd.toml --json --plot crowd.svg   # a multi-robot scene\n  synergait sim --duration 40 --goal 3,2   # walk to (3, 2) m and stand there\n  synergait sim --duration 40 --goal 3,0 --obstacle 1.5,0,0.2   # around an obstacle\n  synergait sim --duration 20 --cmd-at 4=0.1,0.3 --cmd-at 12=0,0   # velocity commands, then stand\n  synergait sim --duration 20 --cmd-at 4=0,0.05,0   # step sideways to the left\n  synergait sim --realtime --teleop --duration 600   # drive it from the keyboard\n\nWatch (--watch): the control config and its CPG config are polled every 0.25 s; live keys are\njoints[i].scale/offset, startup.gait_fade_s, oscillator.alpha, oscillator.omega0_rad_s.<style> and\ncoupling.strength (blended in over startup.gait_fade_s, >= 0.5 s), and safety.max_velocity_rad_s,\nsafety.max_tilt_rad and the values of limits.<joint> (at the next tick; a tightened joint limit\nmoves in at the speed limit). An edit to another key or an invalid value is\nrejected with the file and key on stderr; the run goes on with the last good config.\n\nView (--view): MuJoCo's native viewer, synced every control tick and paced to real time; needs a\nbuild with `cargo build --release -p synergait --features viewer` and a display (DISPLAY or\nWAYLAND_DISPLAY) with OpenGL. Closing the window ends the run.\n\nRecord (--record DIR): DIR/frame_00000.png, ... rendered offscreen through EGL (libEGL.so.1 and a\nGPU driver or Mesa's software device: apt-get install libegl1 libegl-mesa0 libgl1-mesa-dri);\nMUJOCO_GL=osmesa/glfw is refused (unset it or set MUJOCO_GL=egl). With ffmpeg: DIR/sim.mp4.\n\nExit status: 0 the run completed, 1 an error, 2 a bad command line, 3 a safe state not confirmed,\n4 a robot fell (the summary or --json is printed first), 5 a fault, 7 oscillators diverged,\n8 the simulation became unstable."
+    after_help = "Examples:\n  synergait sim\n  synergait sim --duration 30 --robots 4 --log out.csv\n  synergait sim --realtime --stand\n  synergait sim --realtime --watch --duration 600   # edit the configs while it runs\n  synergait sim --realtime --view   # build with `--features viewer`\n  synergait sim --duration 10 --robots 4 --record out/frames   # PNG frames (+ sim.mp4 with ffmpeg)\n  synergait sim --scene config/scenes/crowd.toml --json --plot crowd.svg   # a multi-robot scene\n  synergait sim --scene config/scenes/op3-xm430.toml   # on the realistic XM430 servo model\n  synergait sim --duration 40 --goal 3,2   # walk to (3, 2) m and stand there\n  synergait sim --duration 40 --goal 3,0 --obstacle 1.5,0,0.2   # around an obstacle\n  synergait sim --duration 20 --cmd-at 4=0.1,0.3 --cmd-at 12=0,0   # velocity commands, then stand\n  synergait sim --duration 20 --cmd-at 4=0,0.05,0   # step sideways to the left\n  synergait sim --realtime --teleop --duration 600   # drive it from the keyboard\n\nWatch (--watch): the control config and its CPG config are polled every 0.25 s; live keys are\njoints[i].scale/offset, startup.gait_fade_s, oscillator.alpha, oscillator.omega0_rad_s.<style> and\ncoupling.strength (blended in over startup.gait_fade_s, >= 0.5 s), and safety.max_velocity_rad_s,\nsafety.max_tilt_rad and the values of limits.<joint> (at the next tick; a tightened joint limit\nmoves in at the speed limit). An edit to another key or an invalid value is\nrejected with the file and key on stderr; the run goes on with the last good config.\n\nView (--view): MuJoCo's native viewer, synced every control tick and paced to real time; needs a\nbuild with `cargo build --release -p synergait --features viewer` and a display (DISPLAY or\nWAYLAND_DISPLAY) with OpenGL. Closing the window ends the run.\n\nRecord (--record DIR): DIR/frame_00000.png, ... rendered offscreen through EGL (libEGL.so.1 and a\nGPU driver or Mesa's software device: apt-get install libegl1 libegl-mesa0 libgl1-mesa-dri);\nMUJOCO_GL=osmesa/glfw is refused (unset it or set MUJOCO_GL=egl). With ffmpeg: DIR/sim.mp4.\n\nExit status: 0 the run completed, 1 an error, 2 a bad command line, 3 a safe state not confirmed,\n4 a robot fell (the summary or --json is printed first), 5 a fault, 7 oscillators diverged,\n8 the simulation became unstable."
 )]
 pub struct SimArgs {
     /// Control config [default: config/control/default.toml].
@@ -111,8 +111,9 @@ pub struct SimArgs {
     /// trial with that seed (servo kp, damping and armature, link masses, torso payload and CoM
     /// offset, floor friction, latency, supply voltage, IMU noise and bias), printed in the
     /// summary (`variation` in --json). A randomised walk trial K is rerun by `--randomize --seed
-    /// K --joint-noise 0.05 --duration 30`, e.g. with `--log` to look at it.
-    #[arg(long, conflicts_with_all = ["friction", "scene"])]
+    /// K --joint-noise 0.05 --duration 30` (with the sweep's `--scene`, if it had one), e.g. with
+    /// `--log` to look at it. In a scene of several robots every robot gets the same draw.
+    #[arg(long, conflicts_with = "friction")]
     pub randomize: bool,
     /// The ranges of --randomize from this TOML file's [randomize] table (as `sweep --ranges`).
     #[arg(long, value_name = "TOML", requires = "randomize")]
@@ -271,6 +272,15 @@ fn randomized(a: &SimArgs) -> anyhow::Result<Option<(RandomRanges, Variation, f6
     Ok(Some((ranges, v, friction)))
 }
 
+/// A `--randomize` draw into the `--json` object: `randomize` (the ranges) and `variation`.
+fn add_draw(j: &mut serde_json::Value, random: &Option<(RandomRanges, Variation, f64)>) -> anyhow::Result<()> {
+    if let (Some(m), Some((ranges, v, _))) = (j.as_object_mut(), random) {
+        m.insert("randomize".into(), serde_json::to_value(ranges)?);
+        m.insert("variation".into(), serde_json::to_value(v)?);
+    }
+    Ok(())
+}
+
 /// The summary line of a `--randomize` draw.
 fn variation_line(seed: u64, v: &Variation, friction: f64) -> String {
     let opt = |x: Option<f64>, unit: &str| x.map_or_else(|| "the config's".to_string(), |x| format!("{x:.2} {unit}"));
@@ -383,8 +393,8 @@ fn with_progress<R>(live: &crate::control::status::LiveStatus, duration_s: f64, 
 
 /// `synergait sim --scene FILE`: the run, the scene's figures, the path plot.
 fn run_scene(a: &SimArgs) -> anyhow::Result<()> {
-    // (--randomize is refused with --scene.)
-    let run = simulate_scene(a, a.log.clone(), None)?;
+    let random = randomized(a)?;
+    let run = simulate_scene(a, a.log.clone(), random.as_ref().map(|&(_, v, f)| (v, f)))?;
     let r = &run.report;
     if let Some(svg) = &a.plot {
         let title = format!(
@@ -406,11 +416,16 @@ fn run_scene(a: &SimArgs) -> anyhow::Result<()> {
         if let Some(p) = &a.log {
             super::output::write_summary_file(p, r)?;
         }
-        super::output::out(&format!("{}\n", r.to_json_with_scene(scene)));
+        let mut j = r.to_json_with_scene(scene);
+        add_draw(&mut j, &random)?;
+        super::output::out(&format!("{j}\n"));
         return super::output::sim_exit(r);
     }
     // A closed stdout (`| head`) ends the printing quietly; the exit status stays the run's.
     let mut text = r.to_string();
+    if let Some((_, v, friction)) = &random {
+        text.push_str(&variation_line(a.seed, v, *friction));
+    }
     for line in r.walk_lines().into_iter().chain(run.scene.iter().flat_map(|s| s.lines())) {
         text.push_str(&line);
         text.push('\n');
@@ -459,10 +474,7 @@ pub fn run(a: SimArgs) -> anyhow::Result<()> {
             super::output::write_summary_file(p, &r)?;
         }
         let mut j = r.to_json();
-        if let (Some(m), Some((ranges, v, _))) = (j.as_object_mut(), &random) {
-            m.insert("randomize".into(), serde_json::to_value(ranges)?);
-            m.insert("variation".into(), serde_json::to_value(v)?);
-        }
+        add_draw(&mut j, &random)?;
         super::output::out(&format!("{j}\n"));
         return super::output::sim_exit(&r);
     }

@@ -38,6 +38,9 @@ pub struct SweepSettings {
     pub config: Option<PathBuf>,
     /// Synergy model; `None`: the control config's.
     pub model: Option<PathBuf>,
+    /// A scene file replacing the control config's `scene` in every trial (e.g.
+    /// `config/scenes/op3-xm430.toml`, the realistic servo model); `None`: the config's.
+    pub scene: Option<PathBuf>,
     /// Walk trials (random friction and joint offsets).
     pub trials: usize,
     /// Push trials (sideways push mid-walk, alternating left/right).
@@ -267,6 +270,7 @@ impl Default for SweepSettings {
         Self {
             config: None,
             model: None,
+            scene: None,
             trials: 20,
             push_trials: 10,
             duration: super::DEFAULT_DURATION_S,
@@ -389,8 +393,13 @@ fn check(a: &SweepSettings) -> Result<f64, ScenarioError> {
 
 /// The trials' simulation arguments and variations, walk trials first.
 fn plan(a: &SweepSettings, push_at: f64) -> Vec<(Trial, Scenario)> {
-    let base =
-        Scenario { control: a.config.clone(), model: a.model.clone(), duration_s: a.duration, ..Scenario::default() };
+    let base = Scenario {
+        control: a.config.clone(),
+        model: a.model.clone(),
+        scene: a.scene.clone(),
+        duration_s: a.duration,
+        ..Scenario::default()
+    };
     let blank = |kind, seed| Trial {
         kind,
         seed,
