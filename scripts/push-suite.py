@@ -4,12 +4,13 @@ with optional `[feedback]` overrides.
 
     python3 scripts/push-suite.py [--config config/control/default.toml] [--ns 1.5]
         [--dirs left,right,forward,backward] [--seeds 10] [--set feedback.step.enabled=false ...]
-        [--json]
+        [--scene config/scenes/op3-xm430.toml] [--json]
 
 Each trial: seed k (initial oscillator phase), push of --ns N·s over 0.1 s at 10 + 0.07·k s (so
 the pushes land at different gait phases), run to 16 s; survived = no fall. Directions:
 `left`/`right` of the robot's heading; `forward`/`backward` = world +X/−X (the shipped gait walks
-along +X). Prints survived/seeds per direction (and fall times) and, with --json, one object.
+along +X). --scene replaces the config's scene (`sim --scene`), e.g. with the realistic servo
+model's. Prints survived/seeds per direction (and fall times) and, with --json, one object.
 The variant config is written next to the base config (its relative paths stay valid) and
 removed afterwards.
 """
@@ -49,10 +50,12 @@ def apply_overrides(text, sets):
     return text
 
 
-def trial(binary, config, ns, direction, seed):
+def trial(binary, config, scene, ns, direction, seed):
     at = 10.0 + 0.07 * seed
     cmd = [binary, "sim", "--config", config, "--json", "--duration", "16", "--seed", str(seed),
            "--push-at", f"{at:.2f}", "--push-ns", str(ns), "--push-dir", DIRS[direction]]
+    if scene:
+        cmd += ["--scene", scene]
     out = subprocess.run(cmd, capture_output=True, text=True)
     if out.returncode not in (0, 4):  # 4: a robot fell (a result, not an error)
         sys.exit(f"{' '.join(cmd)} failed: {out.stderr.strip()}")
@@ -70,6 +73,7 @@ def main():
     ap.add_argument("--seeds", type=int, default=10)
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--set", action="append", default=[], metavar="TABLE.KEY=VALUE")
+    ap.add_argument("--scene", help="scene file replacing the config's (sim --scene)")
     ap.add_argument("--json", action="store_true")
     a = ap.parse_args()
     dirs = a.dirs.split(",")
@@ -84,7 +88,7 @@ def main():
     try:
         jobs = [(d, s) for d in dirs for s in range(1, a.seeds + 1)]
         with ThreadPoolExecutor(a.jobs) as ex:
-            res = list(ex.map(lambda j: trial(a.binary, variant, a.ns, *j), jobs))
+            res = list(ex.map(lambda j: trial(a.binary, variant, a.scene, a.ns, *j), jobs))
     finally:
         os.unlink(variant)
     summary = {}
@@ -92,7 +96,7 @@ def main():
         rows = [r for (dd, _), r in zip(jobs, res) if dd == d]
         summary[d] = {"survived": sum(not r["fell"] for r in rows), "trials": len(rows), "trials_detail": rows}
     if a.json:
-        print(json.dumps({"ns": a.ns, "set": a.set, "directions": summary}))
+        print(json.dumps({"ns": a.ns, "set": a.set, "scene": a.scene, "directions": summary}))
     else:
         line = "  ".join(f"{d} {v['survived']}/{v['trials']}" for d, v in summary.items())
         print(f"{a.ns} N·s {' '.join(a.set) or '(config as is)'}: {line}")

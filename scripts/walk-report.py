@@ -6,8 +6,11 @@ each feedback variant, run the straight walk (60 s), the robustness protocol (`s
 slow<->fast morph, and print the README's Markdown table.
 
 Usage (from the repository root, after `cargo build --release -p synergait`):
-    python3 scripts/walk-report.py [--quick] [--bin target/release/synergait]
+    python3 scripts/walk-report.py [--quick] [--servo flat,xm430] [--bin target/release/synergait]
 --quick: 5 seeds, 4 pushes, 20 s (a few minutes; the full table takes several times longer).
+--servo: the servo models to measure, comma-separated (default flat, the sim robot configs' own):
+xm430 runs each control config with its scene swapped for the realistic servo model's
+(config/scenes/op3-xm430.toml, menagerie-op3-xm430.toml: the servo file servo-xm430.toml).
 Progress goes to stderr (which row, n of N, which run of the row, the elapsed time); the table
 to stdout.
 """
@@ -33,10 +36,15 @@ def edit(text, section, old, new):
     return text[:j] + new + text[j + len(old):]
 
 
-def config(base, edits, extra=""):
+def config(base, edits, extra="", servo="flat"):
     text = open(os.path.join(CTRL, base)).read()
     for e in edits:
         text = edit(text, *e)
+    if servo == "xm430":  # the scene of the same robot on the servo file servo-xm430.toml
+        text, n = re.subn(r'^(scene\s*=\s*"[^"]*?)\.toml"', r'\1-xm430.toml"', text, count=1, flags=re.M)
+        scene = re.search(r'^scene\s*=\s*"([^"]*)"', text, flags=re.M)
+        if n != 1 or not os.path.exists(os.path.join(CTRL, scene.group(1))):
+            sys.exit(f"{base}: no xm430 scene next to its scene (expected {scene.group(1) if scene else 'a scene key'})")
     text = text.replace('"../', '"' + CTRL + '/../') + extra
     f = tempfile.NamedTemporaryFile("w", suffix=".toml", delete=False)
     f.write(text)
@@ -71,22 +79,26 @@ class Progress:
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--servo", default="flat", help="servo models, comma-separated: flat, xm430")
     ap.add_argument("--bin", default=os.path.join(os.environ.get("CARGO_TARGET_DIR", os.path.join(ROOT, "target")), "release", "synergait"))
     a = ap.parse_args()
+    servos = a.servo.split(",")
+    if not servos or any(x not in ("flat", "xm430") for x in servos):
+        sys.exit(f"--servo {a.servo}: expected flat, xm430 or flat,xm430")
     trials, pushes, dur = (5, 4, 20) if a.quick else (20, 10, 60)
     models = [("project OP3", "default.toml")]
     if os.path.exists(os.path.join(ROOT, "..", "shared", "data", "robots", "robotis_op3", "scene_lite.xml")):
         models.append(("Menagerie OP3", "menagerie.toml"))
     else:
         print("note: ../shared is missing, the Menagerie OP3 rows are skipped", file=sys.stderr)
-    print(f"| model | feedback | straight {dur} s: distance m / speed m/s / drift % | walked {dur} s (friction, offsets) | pushes 0.5 N·s | pushes 1.0 N·s | turn: heading after 20 s / radius m | slow↔fast morph |")
-    print("|---|---|---|---|---|---|---|---|")
-    progress = Progress(len(models) * len(VARIANTS))
-    for mname, base in models:
+    print(f"| model | servo | feedback | straight {dur} s: distance m / speed m/s / drift % | walked {dur} s (friction, offsets) | pushes 0.5 N·s | pushes 1.0 N·s | turn: heading after 20 s / radius m | slow↔fast morph |")
+    print("|---|---|---|---|---|---|---|---|---|")
+    progress = Progress(len(models) * len(servos) * len(VARIANTS))
+    for (mname, base), servo in [(m, s) for m in models for s in servos]:
         for label, edits in VARIANTS:
             progress.next_row()
-            step = lambda k, what: progress(k, mname, label, what)
-            c = config(base, edits)
+            step = lambda k, what: progress(k, f"{mname} ({servo})", label, what)
+            c = config(base, edits, servo=servo)
             step(1, f"straight walk, {dur} s")
             s = run(a.bin, "sim", "--config", c, "--duration", str(dur), "--json")
             fell = " (fell)" if s["falls"] else ""
@@ -100,15 +112,15 @@ def main():
             # Turning: heading hold off (it would fight the turn), morph to "left" at 4 s.
             heading_off = ("[behaviour.heading]", "enabled = true", "enabled = false")
             turn_edits = edits if heading_off in edits else edits + [heading_off]
-            ct = config(base, turn_edits, '\n[[schedule]]\nat_s = 4.0\nstyle = "left"\n')
+            ct = config(base, turn_edits, '\n[[schedule]]\nat_s = 4.0\nstyle = "left"\n', servo)
             step(4, "turn (left from 4 s), 24 s")
             t = run(a.bin, "sim", "--config", ct, "--duration", "24", "--json")
             turn = f"{t['heading_change_deg']:.0f}° / {t['turning_radius_m']:.2f}" + (" (fell)" if t["falls"] else "")
-            cm = config(base, edits, '\n[[schedule]]\nat_s = 6.0\nstyle = "slow"\n[[schedule]]\nat_s = 12.0\nstyle = "fast"\n[[schedule]]\nat_s = 18.0\nstyle = "slow"\n')
+            cm = config(base, edits, '\n[[schedule]]\nat_s = 6.0\nstyle = "slow"\n[[schedule]]\nat_s = 12.0\nstyle = "fast"\n[[schedule]]\nat_s = 18.0\nstyle = "slow"\n', servo)
             step(5, "slow/fast morph, 24 s")
             m = run(a.bin, "sim", "--config", cm, "--duration", "24", "--json")
             morph = "no fall" if not m["falls"] else "fell"
-            print(f"| {mname} | {label} | {straight} | {w['walked']}/{w['walk_trials']} | {w['pushes_survived']}/{w['push_trials']} | {p1['pushes_survived']}/{p1['push_trials']} | {turn} | {morph} |", flush=True)
+            print(f"| {mname} | {servo} | {label} | {straight} | {w['walked']}/{w['walk_trials']} | {w['pushes_survived']}/{w['push_trials']} | {p1['pushes_survived']}/{p1['push_trials']} | {turn} | {morph} |", flush=True)
             for f in (c, ct, cm):
                 os.unlink(f)
 
