@@ -198,6 +198,15 @@ struct JointFile {
     position_p_gain: Option<f64>,
 }
 
+/// TOML `text` of the file `path` as `T`: out-of-range integers and TOML errors name the file
+/// (and the key).
+fn parse_toml<T: serde::de::DeserializeOwned>(text: &str, path: &Path) -> Result<T> {
+    if let Some((key, reason)) = firmware_bridge::toml_bounds::first_out_of_range(text) {
+        return Err(field(path, key, reason));
+    }
+    toml::from_str(text).map_err(|source| SimError::Toml { path: path.to_path_buf(), source })
+}
+
 fn read(path: &Path) -> Result<String> {
     std::fs::read_to_string(path).map_err(|source| SimError::Io { path: path.to_path_buf(), source })
 }
@@ -303,11 +312,7 @@ impl ServoConfig {
 
     /// Parses servo-file TOML `text` as if read from `path`.
     pub fn parse(text: &str, path: &Path) -> Result<Self> {
-        if let Some((key, reason)) = firmware_bridge::toml_bounds::first_out_of_range(text) {
-            return Err(field(path, key, reason));
-        }
-        let f: ServoOnlyFile =
-            toml::from_str(text).map_err(|source| SimError::Toml { path: path.to_path_buf(), source })?;
+        let f: ServoOnlyFile = parse_toml(text, path)?;
         servo_config(path, &f.servo)
     }
 }
@@ -342,11 +347,7 @@ impl RobotConfig {
 
     /// Parses robot-config TOML `text` as if read from `path` (relative paths resolve from it).
     pub fn parse(text: &str, path: &Path) -> Result<Self> {
-        if let Some((key, reason)) = firmware_bridge::toml_bounds::first_out_of_range(text) {
-            return Err(field(path, key, reason));
-        }
-        let f: RobotFile =
-            toml::from_str(text).map_err(|source| SimError::Toml { path: path.to_path_buf(), source })?;
+        let f: RobotFile = parse_toml(text, path)?;
         let mjcf = resolve(path, &f.mjcf);
         if !mjcf.is_file() {
             return Err(field(path, "mjcf", format!("MJCF file {} does not exist", mjcf.display())));
@@ -683,11 +684,7 @@ impl SceneConfig {
     pub fn load(path: impl AsRef<Path>) -> Result<Self> {
         let path = path.as_ref();
         let text = read(path)?;
-        if let Some((key, reason)) = firmware_bridge::toml_bounds::first_out_of_range(&text) {
-            return Err(field(path, key, reason));
-        }
-        let f: SceneFile =
-            toml::from_str(&text).map_err(|source| SimError::Toml { path: path.to_path_buf(), source })?;
+        let f: SceneFile = parse_toml(&text, path)?;
         let mut robots = Vec::new();
         for (i, p) in f.robot.into_iter().enumerate() {
             let robot = placed_robot(path, &format!("robot[{i}]"), &p.config, p.servo.as_deref())?;

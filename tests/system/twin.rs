@@ -130,6 +130,17 @@ fn powered_twin(push: Option<PushSpec>) -> (Twin, firmware_bridge::dynamixel::fa
     (twin, link)
 }
 
+/// A powered twin whose servos were all switched on, then stepped `seconds` (standing).
+fn standing_twin(seconds: f64) -> (Twin, firmware_bridge::dynamixel::fast_sync_read::Link) {
+    let (mut twin, mut link) = powered_twin(None);
+    tools::torque_all(&mut link, true).unwrap();
+    twin.settle();
+    for _ in 0..steps(&twin, seconds) {
+        twin.step().unwrap();
+    }
+    (twin, link)
+}
+
 fn board(link: &mut firmware_bridge::dynamixel::fast_sync_read::Link) -> (CycleBlock, BoardReading) {
     let (bytes, err) = tools::read_register(link, opencr::ID, opencr::CYCLE_READ_ADDR, opencr::CYCLE_READ_LEN).unwrap();
     assert_eq!(err, 0);
@@ -182,12 +193,7 @@ fn the_dynamixel_backend_drives_every_simulated_joint() {
 
 #[test]
 fn torque_off_makes_the_robot_limp() {
-    let (mut twin, mut link) = powered_twin(None);
-    tools::torque_all(&mut link, true).unwrap();
-    twin.settle();
-    for _ in 0..steps(&twin, 1.0) {
-        twin.step().unwrap();
-    }
+    let (mut twin, mut link) = standing_twin(1.0);
     assert!(twin.running());
     let h0 = twin.world().base_state(0).unwrap().height();
     let knee = twin.world().joint_names(0).unwrap().iter().position(|n| n == "r_knee").unwrap();
@@ -331,12 +337,7 @@ fn after_sit_then_torque_off_every_servo_is_off_and_every_simulated_joint_limp()
 
 #[test]
 fn one_servo_torque_off_leaves_only_its_joint_limp() {
-    let (mut twin, mut link) = powered_twin(None);
-    tools::torque_all(&mut link, true).unwrap();
-    twin.settle();
-    for _ in 0..steps(&twin, 1.0) {
-        twin.step().unwrap();
-    }
+    let (mut twin, mut link) = standing_twin(1.0);
     let names = twin.world().joint_names(0).unwrap().to_vec();
     let k = names.iter().position(|n| n == "r_sho_pitch").unwrap();
     let knee = names.iter().position(|n| n == "r_knee").unwrap();
@@ -385,12 +386,7 @@ fn present_ticks(link: &mut firmware_bridge::dynamixel::fast_sync_read::Link, id
 /// ends at once after a fall, on a loaded machine) is seen holding first, not just limp.
 #[test]
 fn a_hold_then_torque_off_between_two_samples_is_seen_as_the_hold() {
-    let (mut twin, mut link) = powered_twin(None);
-    tools::torque_all(&mut link, true).unwrap();
-    twin.settle();
-    for _ in 0..steps(&twin, 0.5) {
-        twin.step().unwrap();
-    }
+    let (mut twin, mut link) = standing_twin(0.5);
     let ids: Vec<u8> = twin.twin_report().joints.iter().map(|j| j.id).collect();
     // Goals 40 ticks (3.5 degrees) past where each servo is: the servos move, no safe state.
     for (&id, p) in ids.iter().zip(present_ticks(&mut link, &ids)) {

@@ -58,6 +58,36 @@ fn the_project_op3_walks_straight() {
 }
 
 #[test]
+fn the_project_op3_walks_straight_and_turns_on_the_realistic_servo_model() {
+    // The shipped xm430 scene (config/scenes/op3-xm430.toml) under the shipped control config.
+    let scene = root().join("config/scenes/op3-xm430.toml");
+    let sim = |cfg: &Path, duration: f64, seed: u64| {
+        let s = Scenario {
+            control: Some(cfg.to_path_buf()),
+            scene: Some(scene.clone()),
+            duration_s: duration,
+            seed,
+            ..Scenario::default()
+        };
+        simulate(&s).unwrap()
+    };
+    let cfg = config("default.toml", &[], "");
+    for seed in 1..=2 {
+        let s = sim(cfg.path(), 20.0, seed);
+        assert_walks_straight(&s, &format!("xm430, seed {seed}"));
+        // The xm430 servos walk it further than the flat ones (3.30 m against 2.89 m in 20 s).
+        assert!(s.robots[0].odometry.distance_m > 3.1, "xm430, seed {seed}: {s}");
+    }
+    let cfg = config(
+        "default.toml",
+        &[("[behaviour.heading]\nenabled = true", "[behaviour.heading]\nenabled = false")],
+        "\n[[schedule]]\nat_s = 4.0\nstyle = \"left\"\n",
+    );
+    let s = sim(cfg.path(), 24.0, 1);
+    assert!(s.robots[0].fall_tick.is_none() && s.robots[0].odometry.heading_change_deg >= 90.0, "xm430 turn: {s}");
+}
+
+#[test]
 fn the_menagerie_op3_walks_straight_with_the_same_controller() {
     if !shared_available("the_menagerie_op3_walks_straight_with_the_same_controller") {
         return;
