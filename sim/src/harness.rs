@@ -21,6 +21,7 @@ use crate::perturb::ImuNoise;
 use crate::scene::scene_mjcf;
 use crate::sensors::{self, BaseState, FootContacts, GeomOwner, ImuReading};
 use crate::servo::{MotorParams, ServoChain, ServoModel};
+use crate::soles::{self, SoleClearance};
 
 /// Clearance between the lowest collision geom and the floor at reset, metres.
 const RESET_CLEARANCE: f64 = 0.0005;
@@ -46,6 +47,10 @@ pub(crate) struct Robot {
     q: Vec<f64>,
     /// IMU noise and bias added to the readings (`None`: exact readings).
     pub(crate) imu_noise: Option<ImuNoise>,
+    /// Collision geoms of the left and the right foot bodies (the soles).
+    soles: [Vec<usize>; 2],
+    /// Their clearance since the last reset.
+    sole_clearance: SoleClearance,
 }
 
 /// A MuJoCo scene with one or more robots. Owns the model and data.
@@ -167,13 +172,17 @@ impl World {
             }
             let q = stand.clone();
             let root = map.root_body;
-            let collision_geoms = (0..geom_body.len())
+            let collision_geoms: Vec<usize> = (0..geom_body.len())
                 .filter(|&g| {
                     nbody_root[geom_body[g]] == root
                         && (model.geom_contype()[g] != 0 || model.geom_conaffinity()[g] != 0)
                 })
                 .collect();
             let torque = vec![true; map.joints.len()];
+            let of_feet = |feet: &[usize]| -> Vec<usize> {
+                collision_geoms.iter().copied().filter(|&g| feet.contains(&geom_body[g])).collect()
+            };
+            let soles = [of_feet(&map.left_foot), of_feet(&map.right_foot)];
             robots.push(Robot {
                 map,
                 servo,
@@ -185,6 +194,8 @@ impl World {
                 p_gain,
                 q,
                 imu_noise: None,
+                soles,
+                sole_clearance: SoleClearance::default(),
             });
         }
         let n = robots.len();
@@ -217,6 +228,9 @@ impl World {
     pub fn reset(&mut self) {
         self.data.reset();
         self.ticks = 0;
+        for r in &mut self.robots {
+            r.sole_clearance = SoleClearance::default();
+        }
         for r in 0..self.robots.len() {
             let robot = &self.robots[r];
             let [x, y, yaw] = robot.placement;
@@ -362,6 +376,9 @@ impl World {
         }
         for r in &mut self.robots {
             r.servo.end_tick();
+            if !r.soles[0].is_empty() && !r.soles[1].is_empty() {
+                r.sole_clearance.add(soles::distance(&mut self.data, &r.soles[0], &r.soles[1]));
+            }
         }
         self.ticks += 1;
         crate::mujoco_log::note_time(self.time());
@@ -488,6 +505,14 @@ impl World {
         self.check(index)?;
         let s = &self.robots[index].servo;
         Ok((s.saturated_ticks(), s.counted_ticks()))
+    }
+
+    /// The clearance between robot `index`'s two feet (its foot bodies' collision geoms) at the
+    /// end of each control tick since the last reset (see [`crate::soles`]); no ticks counted
+    /// where a foot has no collision geom.
+    pub fn sole_clearance(&self, index: usize) -> Result<SoleClearance> {
+        self.check(index)?;
+        Ok(self.robots[index].sole_clearance)
     }
 
     /// Foot contacts of robot `index` during the last physics step of the last tick.

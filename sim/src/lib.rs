@@ -7,6 +7,7 @@
 //! - [`servo`]: servo model (bus latency, velocity limit, position limits; the XM430-W350
 //!   model: P loop, PWM saturation, torque–speed curve at the supply voltage).
 //! - [`sensors`]: IMU, foot contacts, ground truth.
+//! - [`soles`]: the clearance between a robot's two feet (whether or not they may collide).
 //! - [`perturb`]: pushes on the torso, floor friction, random initial joint offsets, and a
 //!   robot's sim-to-real [`perturb::Variation`] (gains, masses, payload, latency, IMU noise).
 //! - [`harness`]: [`World`] (N robots stepped in lock-step by [`World::tick`]) and
@@ -39,6 +40,7 @@ pub mod render;
 pub mod scene;
 pub mod sensors;
 pub mod servo;
+pub mod soles;
 #[cfg(feature = "viewer")]
 pub mod viewer;
 

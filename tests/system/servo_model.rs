@@ -235,6 +235,11 @@ fn sim_json_reports_the_servo_saturation_per_joint_group() {
     let text = std::process::Command::new(BIN).args(["sim", "--duration", "2"]).output().unwrap();
     let out = String::from_utf8_lossy(&text.stdout);
     assert!(out.contains("servo_saturation (flat, share of ticks) ankles "), "{out}");
+    // The feet's clearance: standing apart on the straight walk, never touching.
+    let c = &v["sole_clearance"];
+    let (d, t) = (c["min_m"].as_f64().unwrap(), c["touching_share"].as_f64().unwrap());
+    assert!(d > 0.0 && d < 0.03 && t == 0.0, "{c}");
+    assert!(out.contains("sole_clearance min "), "{out}");
 }
 
 #[test]

@@ -230,7 +230,15 @@ mod tests {
                 joints: Vec::new(),
             }),
         };
-        Report { summary, bus: None, notes: Vec::new(), machine: None, mujoco_warnings: 0, servo_saturation: None }
+        Report {
+            summary,
+            bus: None,
+            notes: Vec::new(),
+            machine: None,
+            mujoco_warnings: 0,
+            servo_saturation: None,
+            sole_clearance: None,
+        }
     }
 
     fn code(r: &Report, signal: Option<&str>) -> (u8, String) {

@@ -588,6 +588,7 @@ mod tests {
             machine: None,
             mujoco_warnings: 0,
             servo_saturation: None,
+            sole_clearance: None,
         }
         .to_json();
         assert_eq!((j["imu"].as_str(), j["run_time_s"].as_f64()), (Some("opencr"), Some(9.504)));

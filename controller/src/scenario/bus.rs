@@ -540,6 +540,7 @@ impl BusSession<'_> {
             machine,
             mujoco_warnings: 0,
             servo_saturation: None,
+            sole_clearance: None,
         })
     }
 

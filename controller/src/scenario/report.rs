@@ -31,6 +31,10 @@ pub struct Report {
     /// saturated, averaged over the group's joints; see `synergait_sim::servo`); `None` on
     /// hardware.
     pub servo_saturation: Option<serde_json::Value>,
+    /// Robot 0's sole clearance in simulation (`sole_clearance` in `--json`: the smallest
+    /// distance between its two feet, m, and the share of control ticks in which they touched;
+    /// see `synergait_sim::soles`); `None` on hardware.
+    pub sole_clearance: Option<serde_json::Value>,
 }
 
 impl Report {
@@ -167,6 +171,9 @@ impl Report {
             }
             if let Some(v) = &self.servo_saturation {
                 m.insert("servo_saturation".into(), v.clone());
+            }
+            if let Some(v) = &self.sole_clearance {
+                m.insert("sole_clearance".into(), v.clone());
             }
             m.insert("wall_time_s".into(), s.wall_time_s.into());
             m.insert(
@@ -334,6 +341,13 @@ impl std::fmt::Display for Report {
             let shares: Vec<String> =
                 m.iter().filter_map(|(k, v)| v.as_f64().map(|x| format!("{k} {:.1} %", 100.0 * x))).collect();
             writeln!(f, "servo_saturation ({model}, share of ticks) {}", shares.join(", "))?;
+        }
+        if let Some(m) = self.sole_clearance.as_ref().and_then(|v| v.as_object()) {
+            if let (Some(d), Some(t)) =
+                (m.get("min_m").and_then(|v| v.as_f64()), m.get("touching_share").and_then(|v| v.as_f64()))
+            {
+                writeln!(f, "sole_clearance min {:.1} mm, feet touching on {:.1} % of ticks", 1e3 * d, 100.0 * t)?;
+            }
         }
         if let Some(h) = &self.bus {
             writeln!(

@@ -402,8 +402,17 @@ impl Runner<'_> {
         }
         let mujoco_warnings = plant.world.mujoco_warnings();
         let servo_saturation = Some(saturation_json(&plant.world, 0));
+        let sole_clearance = Some(sole_clearance_json(&plant.world, 0));
         let mut out = SceneRun {
-            report: Report { summary, bus: None, notes, machine: None, mujoco_warnings, servo_saturation },
+            report: Report {
+                summary,
+                bus: None,
+                notes,
+                machine: None,
+                mujoco_warnings,
+                servo_saturation,
+                sole_clearance,
+            },
             scene: None,
             paths: Vec::new(),
             goals: Vec::new(),
@@ -455,6 +464,17 @@ pub fn saturation_json(world: &World, r: usize) -> serde_json::Value {
         m.insert((*key).into(), v.into());
     }
     m.into()
+}
+
+/// Robot `r`'s sole clearance as JSON (see [`synergait_sim::soles`]): `min_m`, the smallest
+/// distance between its two feet's collision geoms at the end of a control tick (m, negative:
+/// overlapping; `null`: not measured), and `touching_share`, the share of control ticks in which
+/// they touched or overlapped.
+pub fn sole_clearance_json(world: &World, r: usize) -> serde_json::Value {
+    match world.sole_clearance(r) {
+        Ok(c) if c.ticks > 0 => serde_json::json!({ "min_m": c.min_m, "touching_share": c.touching_share() }),
+        _ => serde_json::json!({ "min_m": null, "touching_share": null }),
+    }
 }
 
 /// What [`Runner::sim_scene`] returns: the report and, with a scene file, its measurements

@@ -712,6 +712,7 @@ impl Twin {
             machine: self.machine.clone(),
             mujoco_warnings: self.world.mujoco_warnings(),
             servo_saturation: None,
+            sole_clearance: None,
         }
     }
 
