@@ -1,6 +1,6 @@
 //! Sensory feedback on the gait (`[feedback]` of the control config; each part switchable,
 //! gains in config; off unless the config switches it on; the shipped configs switch on the
-//! fall detector and the lean trim, and leave the rest off):
+//! fall detector, the sway watch and the lean trim, and leave the rest off):
 //!
 //! - **Phase resetting** (`[feedback.phase_reset]`): entrainment of the oscillators by foot
 //!   contact. During a calibration window after the gait has faded in, the oscillator phase at
@@ -23,6 +23,9 @@
 //!   phase may advance after a backward push, and the knees may bend.
 //! - **Stability stop** (`[feedback.stop]`, [`super::stability_stop`]): a tilt or capture-point
 //!   error over its bound pauses the gait (stand), which resumes after a hold.
+//! - **Sway watch** (`[feedback.sway]`, [`super::sway_watch`]): a torso tilt well beyond the
+//!   standing tilt once the gait runs switches the gyro balance on (with `[feedback.gyro]`'s
+//!   gains) for the rest of the run.
 //! - **Lean trim** (`[feedback.lean]`, [`super::lean_trim`]; run by the robot's loop beside
 //!   these): a lean back beyond the tolerance while standing tilts the robot forward through
 //!   both ankles for the run.
@@ -43,6 +46,7 @@ use super::leg_joints::{add, LegJoints, ANK_PITCH_SIGN, ANK_ROLL_SIGN, HIP_PITCH
 use super::recovery::Recovery;
 use super::sense::Sense;
 use super::stability_stop::{StabilityStop, StopReport};
+use super::sway_watch::{SwayReport, SwayWatch};
 use super::torso::{TorsoError, TorsoReference};
 use crate::generator::Generator;
 
@@ -68,6 +72,8 @@ pub struct FeedbackConfig {
     pub recover: super::recovery::RecoverConfig,
     /// Lean trim of a robot whose servos let it lean back while standing.
     pub lean: super::lean_trim::LeanConfig,
+    /// Sway watch: the gyro balance for a robot that sways beyond the bounds.
+    pub sway: super::sway_watch::SwayConfig,
 }
 
 /// `[feedback.phase_reset]`.
@@ -173,6 +179,7 @@ impl FeedbackConfig {
         self.step.validate()?;
         self.stop.validate()?;
         self.recover.validate()?;
+        self.sway.validate()?;
         self.lean.validate()
     }
 }
@@ -210,6 +217,7 @@ pub struct Feedback {
     step: StepAdjust,
     stop: StabilityStop,
     recovery: Recovery,
+    sway: SwayWatch,
     /// The legs' swing weights (right, left) of the last corrected tick.
     swing: [f64; 2],
     /// Posture: the low-passed (pitch, roll) errors, rad.
@@ -223,6 +231,7 @@ impl Feedback {
         let part = [
             (cfg.posture.enabled, "feedback.posture"),
             (cfg.gyro.enabled, "feedback.gyro"),
+            (cfg.sway.enabled, "feedback.sway"),
             (cfg.step.enabled, "feedback.step"),
             (cfg.recover.enabled, "feedback.recover"),
         ]
@@ -241,10 +250,15 @@ impl Feedback {
             reference: [None; 2],
             resets: 0,
             torso: TorsoReference::new(&cfg.nominal),
-            gyro: GyroBalance::new(&cfg.gyro),
+            // The sway watch runs the gyro balance once it trips (its weight until then: 0).
+            gyro: GyroBalance::new(&super::balance::GyroConfig {
+                enabled: cfg.gyro.enabled || cfg.sway.enabled,
+                ..cfg.gyro
+            }),
             step: StepAdjust::new(&cfg.step),
             stop: StabilityStop::new(&cfg.stop),
             recovery: Recovery::new(&cfg.recover),
+            sway: SwayWatch::new(&cfg.sway),
             swing: [0.0; 2],
             posture_err: [0.0; 2],
         })
@@ -263,6 +277,18 @@ impl Feedback {
     /// What the stability stop did so far.
     pub fn stops(&self) -> StopReport {
         self.stop.report()
+    }
+
+    /// What the sway watch saw so far.
+    pub fn sway(&self) -> SwayReport {
+        self.sway.report()
+    }
+
+    /// The sway watch at loop time `t` (s) over the control period `dt` (s): measures the
+    /// standing tilt from the `imu` while `!walking`, watches the tilt once the gait runs. Call
+    /// each tick before [`Feedback::correct`].
+    pub fn watch_sway(&mut self, t: f64, dt: f64, walking: bool, imu: Option<&ImuReading>) {
+        self.sway.observe(t, dt, walking, imu.map(|i| pitch_roll(&i.quat)));
     }
 
     /// The torso against the gait's nominal, at gait `phase` (cycles) from the `imu`, and the
@@ -337,7 +363,11 @@ impl Feedback {
         let swing = legs.swing(cmds, self.cfg.step.swing_knee_rad);
         self.swing = swing;
         self.recovery.apply(&legs, gain, cmds);
-        self.gyro.apply(&legs, &e, dt, gain, cmds);
+        // On in the config, or switched on by the sway watch (fading in once it trips).
+        let gyro = if self.cfg.gyro.enabled { 1.0 } else { self.sway.weight() };
+        if gyro > 0.0 {
+            self.gyro.apply(&legs, &e, dt, gain * gyro, cmds);
+        }
         self.posture(&legs, &e, swing, dt, gain, cmds);
         self.step.apply(&legs, &e, swing, dt, gain, cmds);
     }

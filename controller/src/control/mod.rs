@@ -65,6 +65,7 @@ pub mod stability_stop;
 pub mod stall_watch;
 pub mod status;
 pub mod summary;
+pub mod sway_watch;
 pub mod task;
 pub mod telemetry;
 #[cfg(test)]

@@ -1,7 +1,8 @@
 //! One robot's part of a control tick, in the order it runs:
 //! [`super::sense`] (read the bus) → [`super::odometry`] → fall check ([`super::safety`]) →
 //! [`super::behaviour`] (schedule, heading) → [`super::feedback`] (phase reset; the torso against
-//! the gait's nominal, [`super::torso`]; the stability stop, [`super::stability_stop`]) → the
+//! the gait's nominal, [`super::torso`]; the stability stop, [`super::stability_stop`]; the sway
+//! watch, [`super::sway_watch`]) → the
 //! generator's targets through the [`super::joint_plan`] → the balance corrections (gyro
 //! [`super::balance`], posture, step adjustment [`super::capture_point`]) → the lean trim
 //! ([`super::lean_trim`]) → the safety filter (the lean trim measures the standing lean against
@@ -213,10 +214,12 @@ impl RobotLoop {
     }
 
     /// The torso against the gait's nominal and the stability stop (armed once the gait has
-    /// faded in); the step adjustment's phase advance. Returns the stop's gait weight, 0..1.
+    /// faded in); the sway watch (from the end of the start-up ramp); the step adjustment's
+    /// phase advance. Returns the stop's gait weight, 0..1.
     fn observe_balance(&mut self, r: usize, c: &TickContext, generator: &mut Generator) -> f64 {
         let armed = c.gait_on && !c.stand_only && c.t >= c.gait_from_s;
         let w = self.feedback.observe(c.t, c.dt, generator.phase(r, 0), self.sense.imu.as_ref(), armed);
+        self.feedback.watch_sway(c.t, c.dt, c.gait_on && !c.stand_only, self.sense.imu.as_ref());
         if armed {
             self.feedback.advance_phase(r, c.dt, generator);
         }
@@ -348,6 +351,7 @@ impl RobotLoop {
         s.estimate = self.pose.summary(&s.odometry);
         s.phase_resets = self.feedback.resets();
         s.stability_stops = self.feedback.stops();
+        s.sway_watch = self.feedback.sway();
         s.lean_trim = self.lean.report();
         s.push_recoveries = self.feedback.recoveries();
         s.behaviour = self.behaviour.report();

@@ -133,6 +133,8 @@ pub struct RobotSummary {
     pub phase_resets: u64,
     /// The stability stop's pauses (`feedback.stop`).
     pub stability_stops: super::stability_stop::StopReport,
+    /// Whether and when the sway watch switched the gyro balance on (`[feedback.sway]`).
+    pub sway_watch: super::sway_watch::SwayReport,
     /// What the lean trim measured and applied (`[feedback.lean]`).
     pub lean_trim: super::lean_trim::LeanReport,
     /// Push recoveries started (`[feedback.recover]`).

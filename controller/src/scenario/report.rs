@@ -59,6 +59,7 @@ impl Report {
             m.insert("phase_resets".into(), r.phase_resets.into());
             m.insert("stability_stops".into(), serde_json::to_value(r.stability_stops).unwrap_or_default());
             m.insert("lean_trim".into(), serde_json::to_value(r.lean_trim).unwrap_or_default());
+            m.insert("sway_watch".into(), serde_json::to_value(r.sway_watch).unwrap_or_default());
             m.insert("push_recoveries".into(), r.push_recoveries.into());
             m.insert("goals_reached".into(), r.behaviour.goals_reached.into());
             m.insert("arrived_s".into(), r.behaviour.arrived_s.into());
@@ -107,6 +108,7 @@ impl Report {
         m.insert("clamped".into(), r.clamped.into());
         m.insert("rate_limited".into(), r.rate_limited.into());
         m.insert("lean_trim".into(), serde_json::to_value(r.lean_trim).unwrap_or_default());
+        m.insert("sway_watch".into(), serde_json::to_value(r.sway_watch).unwrap_or_default());
         m.insert("odometry_estimate".into(), Self::estimate_json(r));
         m.into()
     }
