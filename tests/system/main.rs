@@ -36,6 +36,7 @@ mod sim_sweep;
 mod sim_view;
 mod sim_walk_metrics;
 mod status_line;
+mod sway_watch;
 mod tune;
 mod twin;
 mod walk;

@@ -37,11 +37,14 @@ pub struct SwayConfig {
     pub measure_s: f64,
     /// Once tripped, the gyro balance fades in over this, s (0: at once).
     pub fade_s: f64,
+    /// The watch judges the robot over this long from the start of the gait, s, and then
+    /// stops watching (0: the whole run).
+    pub watch_s: f64,
 }
 
 impl Default for SwayConfig {
     fn default() -> Self {
-        Self { enabled: false, roll_rad: 0.15, back_rad: 0.08, forward_rad: 0.3, measure_s: 0.25, fade_s: 0.0 }
+        Self { enabled: false, roll_rad: 0.15, back_rad: 0.08, forward_rad: 0.3, measure_s: 0.25, fade_s: 0.0, watch_s: 8.0 }
     }
 }
 
@@ -53,7 +56,8 @@ impl SwayConfig {
         range("back_rad", self.back_rad, 0.01, 1.5)?;
         range("forward_rad", self.forward_rad, 0.01, 1.5)?;
         range("measure_s", self.measure_s, 0.01, 5.0)?;
-        range("fade_s", self.fade_s, 0.0, 10.0)
+        range("fade_s", self.fade_s, 0.0, 10.0)?;
+        range("watch_s", self.watch_s, 0.0, 1e6)
     }
 }
 
@@ -75,6 +79,8 @@ pub struct SwayWatch {
     /// True once the gait has run: the standing tilt is kept (a sit after the walk does not
     /// measure again).
     frozen: bool,
+    /// Loop time the gait started, s.
+    started: Option<f64>,
     /// Time it tripped, s, and the excess then.
     tripped: Option<(f64, [f64; 2])>,
     /// Gyro balance weight, 0..1.
@@ -84,7 +90,7 @@ pub struct SwayWatch {
 impl SwayWatch {
     /// The watch as `cfg` says.
     pub fn new(cfg: &SwayConfig) -> Self {
-        Self { cfg: *cfg, stand: None, frozen: false, tripped: None, weight: 0.0 }
+        Self { cfg: *cfg, stand: None, frozen: false, started: None, tripped: None, weight: 0.0 }
     }
 
     /// Updates at loop time `t` (s) over the control period `dt` (s) from the torso's `tilt`
@@ -119,6 +125,10 @@ impl SwayWatch {
         // before the gait takes its first one).
         let s = *self.stand.get_or_insert([pitch, roll]);
         self.frozen = true;
+        let from = *self.started.get_or_insert(t);
+        if self.cfg.watch_s > 0.0 && t - from > self.cfg.watch_s {
+            return;
+        }
         let e = [pitch - s[0], roll - s[1]];
         if e[1].abs() > self.cfg.roll_rad || -e[0] > self.cfg.back_rad || e[0] > self.cfg.forward_rad {
             self.tripped = Some((t, e));
@@ -213,6 +223,23 @@ mod tests {
         assert_eq!(w.report().tripped_s, None, "standing does not trip it");
         w.observe(5.0, DT, true, Some((0.0, 0.16)));
         assert_eq!(w.report().tripped_s, Some(5.0));
+    }
+
+    #[test]
+    fn it_stops_watching_after_watch_s_of_walking() {
+        let cfg = SwayConfig { watch_s: 8.0, ..on() };
+        // The gait starts at 2 s: a tilt at 9.9 s trips it, the same tilt at 10.1 s does not.
+        for (at, trips) in [(9.9, true), (10.1, false)] {
+            let mut w = stood(&cfg, (0.0, 0.0));
+            w.observe(2.0, DT, true, Some((0.0, 0.0)));
+            w.observe(at, DT, true, Some((0.0, 0.3)));
+            assert_eq!(w.report().tripped_s.is_some(), trips, "at {at} s");
+        }
+        // 0: the whole run.
+        let mut w = stood(&SwayConfig { watch_s: 0.0, ..on() }, (0.0, 0.0));
+        w.observe(2.0, DT, true, Some((0.0, 0.0)));
+        w.observe(500.0, DT, true, Some((0.0, 0.3)));
+        assert_eq!(w.report().tripped_s, Some(500.0));
     }
 
     #[test]
