@@ -2,19 +2,22 @@
 //! does on the robots it was tuned on gets the gyro balance ([`super::balance`],
 //! `[feedback.gyro]`'s gains) switched on for the rest of the run.
 //!
-//! Stiff, lightly damped servos with a slow bus (randomised `sweep --randomize` draws with
-//! servo kp 1.1–1.3× and back-EMF damping 0.7–0.8×, 2–3 ticks of latency on the xm430 model)
-//! make the open-loop gait's sideways sway grow from cycle to cycle until the robot falls
-//! sideways or backwards, 4–22 s into the walk; the gyro balance damps that growth. The
-//! nominal robots never reach the bounds, so on them nothing changes.
+//! Stiff, lightly damped servos on a slow bus (on the xm430 model, `sweep --randomize` draws
+//! with mostly servo kp 1.1–1.3×, back-EMF damping 0.7–0.8× and 2–3 ticks of latency) tip the
+//! robot back by more than 0.08 rad beyond its standing tilt as the gait fades in (the nominal
+//! robots: at most 0.05 rad), and then the open-loop gait's sideways sway grows from cycle to
+//! cycle until the robot falls sideways or backwards, 4–22 s into the walk. With the gyro
+//! balance on they walk. The nominal robots stay within the bounds (the shipped walk, its
+//! styles, turns, commands, goals and scenes on both servo models), so on them nothing changes.
 //!
 //! While the robot stands before the gait (the start-up ramp on `synergait sim`, the stand-up
 //! and the wait for the start on `synergait run`) each tick low-passes the torso's pitch and roll
 //! (IMU, over `measure_s`): the standing tilt, frozen when the gait starts. From then on a tick
 //! whose torso tilt differs from it by more than `roll_rad` in roll (either way), `back_rad`
 //! leaning back or `forward_rad` leaning forward trips the watch; the gyro balance then fades in
-//! over `fade_s` (on top of the gait's own weight) and stays on. With `[feedback.gyro]` on, the
-//! watch changes nothing (the balance already runs).
+//! over `fade_s` (on top of the gait's own weight) and stays on. The watch judges the robot, not
+//! a push: it watches for `watch_s` from the start of the gait and then stops. With
+//! `[feedback.gyro]` on, the watch changes nothing (the balance already runs).
 //!
 //! Frames as [`super::feedback`]: pitch about +Y (+ = forward), roll about +X (+ = to the
 //! right). Units: radians, seconds. Fixed-size state: the tick does not allocate.
@@ -44,7 +47,15 @@ pub struct SwayConfig {
 
 impl Default for SwayConfig {
     fn default() -> Self {
-        Self { enabled: false, roll_rad: 0.15, back_rad: 0.08, forward_rad: 0.3, measure_s: 0.25, fade_s: 0.0, watch_s: 8.0 }
+        Self {
+            enabled: false,
+            roll_rad: 0.15,
+            back_rad: 0.08,
+            forward_rad: 0.3,
+            measure_s: 0.25,
+            fade_s: 0.0,
+            watch_s: 8.0,
+        }
     }
 }
 
@@ -117,7 +128,8 @@ impl SwayWatch {
         if !walking {
             if !self.frozen {
                 let a = (dt / self.cfg.measure_s).min(1.0);
-                self.stand = Some(self.stand.map_or([pitch, roll], |s| [s[0] + a * (pitch - s[0]), s[1] + a * (roll - s[1])]));
+                self.stand =
+                    Some(self.stand.map_or([pitch, roll], |s| [s[0] + a * (pitch - s[0]), s[1] + a * (roll - s[1])]));
             }
             return;
         }
