@@ -8,36 +8,14 @@ use std::process::Command;
 
 use synergait_system_tests::{root, BIN};
 
-/// Copies the directory `from` into `to`, recursively.
-fn copy_dir(from: &Path, to: &Path) {
-    std::fs::create_dir_all(to).unwrap();
-    for e in std::fs::read_dir(from).unwrap() {
-        let e = e.unwrap();
-        let dest = to.join(e.file_name());
-        if e.file_type().unwrap().is_dir() {
-            copy_dir(&e.path(), &dest);
-        } else {
-            std::fs::copy(e.path(), dest).unwrap();
-        }
-    }
+/// The shipped control config.
+fn shipped() -> PathBuf {
+    root().join("config/control/default.toml")
 }
 
-/// A copy of the shipped `config/` whose sim robot runs the xm430 servo model (the commented
-/// block of `robots/op3-sim.toml` in place of the flat one); `(dir, its control config)`.
-fn xm430_config() -> (tempfile::TempDir, PathBuf) {
-    let dir = tempfile::tempdir().unwrap();
-    let config = dir.path().join("config");
-    copy_dir(&root().join("config"), &config);
-    let robot = config.join("robots/op3-sim.toml");
-    let text = std::fs::read_to_string(&robot).unwrap();
-    let at = text.find("# [servo]").expect("op3-sim.toml has the commented xm430 block");
-    let block: Vec<&str> =
-        text[at..].lines().take_while(|l| l.starts_with("# ")).map(|l| l.trim_start_matches("# ")).collect();
-    let start = text.find("\n[servo]").expect("op3-sim.toml has an active [servo] table");
-    let end = start + text[start..].find("[[joint]]").unwrap();
-    std::fs::write(&robot, format!("{}\n{}\n\n{}", &text[..start], block.join("\n"), &text[end..])).unwrap();
-    let control = config.join("control/default.toml");
-    (dir, control)
+/// The shipped scene of the project OP3 on the xm430 servo model.
+fn xm430_scene() -> String {
+    root().join("config/scenes/op3-xm430.toml").display().to_string()
 }
 
 /// The control config `control` with the sway watch off, beside it (its relative paths resolve).
@@ -73,10 +51,10 @@ fn stiff_lightly_damped_xm430_robots_walk_with_the_watch_and_fall_without() {
     // `sweep --randomize` walk trials 3 and 36 on the xm430 model (servo kp 1.10× and 1.15×,
     // damping 0.71× and 0.75×, 2 ticks of latency; measured: they fall at 4.2 and 8.0 s without
     // the watch and walk 30 s with it; it trips on the backward pitch at 3.5 s).
-    let (_dir, control) = xm430_config();
+    let (control, scene) = (shipped(), xm430_scene());
     let off = without_watch(&control);
     for seed in ["3", "36"] {
-        let args = ["--randomize", "--seed", seed, "--joint-noise", "0.05", "--duration", "10"];
+        let args = ["--randomize", "--seed", seed, "--joint-noise", "0.05", "--duration", "10", "--scene", &scene];
         let with = sim(&control, &args);
         assert_eq!(with["falls"], 0, "seed {seed} with the watch: {}", with["fall_time_s"]);
         let at = with["sway_watch"]["tripped_s"].as_f64().expect("the watch tripped");
@@ -91,16 +69,16 @@ fn stiff_lightly_damped_xm430_robots_walk_with_the_watch_and_fall_without() {
 
 #[test]
 fn the_nominal_robots_do_not_trip_it_and_walk_as_without_it() {
-    let (_dir, xm430) = xm430_config();
+    let (control, scene) = (shipped(), xm430_scene());
+    let off = without_watch(&control);
     let mut distances = Vec::new();
-    for control in [root().join("config/control/default.toml"), xm430] {
-        let off = without_watch(&control);
-        let with = sim(&control, &["--duration", "10"]);
-        let without = sim(off.path(), &["--duration", "10"]);
-        assert!(with["sway_watch"]["tripped_s"].is_null(), "{}: {}", control.display(), with["sway_watch"]);
+    for args in [&["--duration", "10"][..], &["--duration", "10", "--scene", &scene]] {
+        let with = sim(&control, args);
+        let without = sim(off.path(), args);
+        assert!(with["sway_watch"]["tripped_s"].is_null(), "{args:?}: {}", with["sway_watch"]);
         assert_eq!(with["falls"], 0);
-        assert_eq!(with["distance_m"], without["distance_m"], "{}: the same walk", control.display());
+        assert_eq!(with["distance_m"], without["distance_m"], "{args:?}: the same walk");
         distances.push(with["distance_m"].as_f64().unwrap());
     }
-    assert_ne!(distances[0], distances[1], "the copy runs the other servo model");
+    assert_ne!(distances[0], distances[1], "the xm430 scene runs the other servo model");
 }
