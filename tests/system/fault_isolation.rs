@@ -49,15 +49,7 @@ fn one_robot_of_two_diverging_is_held_while_the_other_walks_on() {
     assert!(h1_end > 0.9 * h1_start, "robot 1 stands, held: {h1_start} → {h1_end} m");
 
     // Reported per robot, and the exit status says that a robot diverged.
-    let report = Report {
-        summary: s,
-        bus: None,
-        notes: Vec::new(),
-        machine: None,
-        mujoco_warnings: 0,
-        servo_saturation: None,
-        sole_clearance: None,
-    };
+    let report = Report::of(s);
     let j = report.to_json();
     assert_eq!(j["robots_diverged"], 1, "{j}");
     assert!(j["robots"][0]["oscillators_diverged"].is_null(), "{j}");

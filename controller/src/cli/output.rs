@@ -230,15 +230,7 @@ mod tests {
                 joints: Vec::new(),
             }),
         };
-        Report {
-            summary,
-            bus: None,
-            notes: Vec::new(),
-            machine: None,
-            mujoco_warnings: 0,
-            servo_saturation: None,
-            sole_clearance: None,
-        }
+        Report::of(summary)
     }
 
     fn code(r: &Report, signal: Option<&str>) -> (u8, String) {

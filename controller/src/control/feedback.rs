@@ -231,14 +231,21 @@ impl Feedback {
         let part = [
             (cfg.posture.enabled, "feedback.posture"),
             (cfg.gyro.enabled, "feedback.gyro"),
-            (cfg.sway.enabled, "feedback.sway"),
             (cfg.step.enabled, "feedback.step"),
             (cfg.recover.enabled, "feedback.recover"),
         ]
         .into_iter()
         .find(|p| p.0);
+        let mut sway_cfg = cfg.sway;
         let legs = match part {
             Some((_, name)) => Some(LegJoints::resolve(name, names)?),
+            // The sway watch alone: a robot without the OP3's leg joints runs without it
+            // (`SwayReport::active` says so) rather than being refused for a safety net.
+            None if sway_cfg.enabled => {
+                let legs = LegJoints::resolve("feedback.sway", names).ok();
+                sway_cfg.enabled = legs.is_some();
+                legs
+            }
             None => None,
         };
         Ok(Feedback {
@@ -252,13 +259,13 @@ impl Feedback {
             torso: TorsoReference::new(&cfg.nominal),
             // The sway watch runs the gyro balance once it trips (its weight until then: 0).
             gyro: GyroBalance::new(&super::balance::GyroConfig {
-                enabled: cfg.gyro.enabled || cfg.sway.enabled,
+                enabled: cfg.gyro.enabled || sway_cfg.enabled,
                 ..cfg.gyro
             }),
             step: StepAdjust::new(&cfg.step),
             stop: StabilityStop::new(&cfg.stop),
             recovery: Recovery::new(&cfg.recover),
-            sway: SwayWatch::new(&cfg.sway),
+            sway: SwayWatch::new(&sway_cfg),
             swing: [0.0; 2],
             posture_err: [0.0; 2],
         })
@@ -411,6 +418,24 @@ mod tests {
     }
 
     use crate::control::leg_joints::tests::names;
+
+    #[test]
+    fn the_sway_watch_alone_runs_without_it_on_a_robot_without_the_op3_legs() {
+        let cfg = FeedbackConfig {
+            sway: super::super::sway_watch::SwayConfig { enabled: true, ..Default::default() },
+            ..Default::default()
+        };
+        assert!(Feedback::new(&cfg, &names()).unwrap().sway().active, "the OP3's legs");
+        let planar: Vec<String> =
+            ["r_hip_pitch", "r_knee", "r_ank_pitch", "l_hip_pitch", "l_knee", "l_ank_pitch"].map(String::from).to_vec();
+        let fb = Feedback::new(&cfg, &planar).expect("not refused for the safety net");
+        assert!(!fb.sway().active, "and says it runs without it");
+        // The gyro balance asked for itself is still refused on it, naming the joints.
+        let gyro =
+            FeedbackConfig { gyro: super::super::balance::GyroConfig { enabled: true, ..Default::default() }, ..cfg };
+        let e = Feedback::new(&gyro, &planar).err().unwrap();
+        assert!(e.contains("feedback.gyro") && e.contains("r_hip_roll"), "{e}");
+    }
 
     fn upright() -> ImuReading {
         ImuReading { quat: [1.0, 0.0, 0.0, 0.0], gyro: [0.0; 3], accel: [0.0, 0.0, 9.81] }

@@ -581,16 +581,7 @@ mod tests {
         assert!(s.stop_sequence().contains("sat at 9.50 s"), "{}", s.stop_sequence());
         assert!(s.to_string().contains("run_time_s 9.504"), "{s}");
         assert!(!s.to_string().contains("NaN"), "{s}");
-        let j = crate::scenario::Report {
-            summary: s.clone(),
-            bus: None,
-            notes: Vec::new(),
-            machine: None,
-            mujoco_warnings: 0,
-            servo_saturation: None,
-            sole_clearance: None,
-        }
-        .to_json();
+        let j = crate::scenario::Report::of(s.clone()).to_json();
         assert_eq!((j["imu"].as_str(), j["run_time_s"].as_f64()), (Some("opencr"), Some(9.504)));
         assert!(j.get("duration_s").is_none() && j.get("distance_m").is_none() && j.get("final_height_m").is_none());
         assert_eq!(j["sequence"]["confirmed_by"], "yes");

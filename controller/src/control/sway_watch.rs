@@ -75,6 +75,9 @@ impl SwayConfig {
 /// What the sway watch saw.
 #[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize)]
 pub struct SwayReport {
+    /// The watch runs: on in the config, on a robot with the leg joints the gyro balance drives
+    /// (a robot without them, e.g. a planar leg with pitch joints only, runs without it).
+    pub active: bool,
     /// Loop time the watch tripped, s (`None`: it did not, or it is off).
     pub tripped_s: Option<f64>,
     /// The torso's (pitch, roll) beyond the standing tilt in the tick it tripped, rad.
@@ -154,7 +157,11 @@ impl SwayWatch {
 
     /// What it saw.
     pub fn report(&self) -> SwayReport {
-        SwayReport { tripped_s: self.tripped.map(|t| t.0), excess_rad: self.tripped.map(|t| t.1) }
+        SwayReport {
+            active: self.cfg.enabled,
+            tripped_s: self.tripped.map(|t| t.0),
+            excess_rad: self.tripped.map(|t| t.1),
+        }
     }
 }
 

@@ -38,6 +38,20 @@ pub struct Report {
 }
 
 impl Report {
+    /// The report of `summary` alone: no bus counters, notes, machine stalls, MuJoCo warnings or
+    /// simulation figures.
+    pub fn of(summary: RunSummary) -> Self {
+        Self {
+            summary,
+            bus: None,
+            notes: Vec::new(),
+            machine: None,
+            mujoco_warnings: 0,
+            servo_saturation: None,
+            sole_clearance: None,
+        }
+    }
+
     /// Why the run ended.
     pub fn stop(&self) -> &StopReason {
         &self.summary.stop
