@@ -193,7 +193,7 @@ mod tests {
             w.observe(2.0 + k as f64 * DT, DT, true, Some((-0.05, roll)));
         }
         assert_eq!(w.weight(), 0.0);
-        assert_eq!(w.report(), SwayReport::default());
+        assert_eq!(w.report(), SwayReport { active: true, ..SwayReport::default() });
         // 0.17 rad to the left of the standing roll.
         w.observe(3.0, DT, true, Some((-0.05, -0.16)));
         let r = w.report();
@@ -265,13 +265,13 @@ mod tests {
     fn switched_off_or_without_an_imu_nothing_happens() {
         let mut off = stood(&SwayConfig::default(), (0.0, 0.0));
         off.observe(2.0, DT, true, Some((-1.0, 1.0)));
-        assert_eq!((off.weight(), off.report()), (0.0, SwayReport::default()));
+        assert_eq!((off.weight(), off.report()), (0.0, SwayReport::default()), "off: not active");
         let mut blind = SwayWatch::new(&on());
         for k in 0..500 {
             blind.observe(k as f64 * DT, DT, k > 250, None);
         }
         blind.observe(4.0, DT, true, Some((f64::NAN, 1.0)));
-        assert_eq!((blind.weight(), blind.report()), (0.0, SwayReport::default()));
+        assert_eq!((blind.weight(), blind.report()), (0.0, SwayReport { active: true, ..SwayReport::default() }));
     }
 
     #[test]
