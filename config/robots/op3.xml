@@ -27,7 +27,9 @@
   on each sole site.
 
   Collision: robot geoms have contype=2 conaffinity=1, so they collide with the floor
-  (contype=conaffinity=1) but not with themselves or other robots.
+  (contype=conaffinity=1) but not with themselves or other robots; the one exception is the two
+  soles, which collide with each other (an explicit contact pair, below), since the real feet
+  cannot pass through each other and a turning gait that brings them together stubs a toe.
 -->
 <mujoco model="synergait_op3">
   <compiler angle="radian" autolimits="true"/>
@@ -187,6 +189,13 @@
       </body>
     </body>
   </worldbody>
+
+  <!-- The two soles collide with each other (the real feet cannot pass through each other), with
+       the floor's contact parameters. -->
+  <contact>
+    <pair name="soles" geom1="l_sole" geom2="r_sole" condim="3" friction="1.0 1.0 0.02 0.001 0.001"
+          solref="0.004 1"/>
+  </contact>
 
   <!-- One position servo per joint, listed in Dynamixel ID order (1..20). -->
   <actuator>

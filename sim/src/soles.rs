@@ -1,7 +1,8 @@
 //! Clearance between a robot's two feet: the distance between its left and right foot collision
 //! geoms (the soles), measured by MuJoCo's narrow phase whether or not the MJCF lets them
-//! collide. In the project's OP3 model the feet pass through each other; on the real robot they
-//! cannot, so a gait whose soles meet in simulation would stub one foot on the other there.
+//! collide. The real robot's feet cannot pass through each other, so a gait whose soles meet
+//! stubs one foot on the other; the project's OP3 model makes its soles collide for that reason
+//! (a `<contact><pair>`), and a model that lets them pass shows it only here.
 
 use mujoco_rs::prelude::*;
 

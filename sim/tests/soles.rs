@@ -1,6 +1,7 @@
 //! The clearance between the two feet (`World::sole_clearance`): positive while the project OP3
-//! stands, negative once the hip yaws turn one foot onto the other (its MJCF lets the feet pass
-//! through each other, so only the clearance sees it), and reset with the world.
+//! stands, zero (touching) once the hip yaws turn one foot onto the other, and reset with the
+//! world. The project's MJCF makes the two soles collide, so they meet and stop there instead of
+//! passing through each other.
 
 mod common;
 
@@ -26,7 +27,7 @@ fn hold(w: &mut World, yaw: f64, seconds: f64) {
 }
 
 #[test]
-fn the_feet_keep_clear_standing_and_meet_when_the_hips_turn_them_together() {
+fn the_feet_keep_clear_standing_and_meet_without_passing_through_when_the_hips_turn_them_together() {
     let mut w = World::single(common::own_op3()).unwrap();
     hold(&mut w, 0.0, 0.5);
     let c = w.sole_clearance(0).unwrap();
@@ -42,7 +43,10 @@ fn the_feet_keep_clear_standing_and_meet_when_the_hips_turn_them_together() {
     }
     println!("hip yaws ±0.45 rad: {turned:?}");
     let toes_in = turned.iter().min_by(|a, b| a.min_m.total_cmp(&b.min_m)).unwrap();
-    assert!(toes_in.min_m < 0.0 && toes_in.touching_ticks > 0, "one way the soles overlap: {turned:?}");
+    assert!(toes_in.touching_ticks > 0, "one way the soles meet: {turned:?}");
+    // Both ways the toe or the heel would reach 10 mm or more into the other sole; the contact
+    // between the soles stops them at its softness (under 2 mm).
+    assert!(turned.iter().all(|c| c.min_m > -0.002), "the soles do not pass through each other: {turned:?}");
     w.reset();
     assert_eq!(w.sole_clearance(0).unwrap().ticks, 0, "reset clears it");
     assert!(w.sole_clearance(1).is_err(), "no robot 1");

@@ -265,3 +265,26 @@ fn cli_steers_with_heading_and_style_goals() {
         assert!(!out.status.success() && e.contains(expect), "{flag} {value}: {e}");
     }
 }
+
+/// The project OP3's soles collide with each other (config/robots/op3.xml), as the real feet do:
+/// the curved styles, learned from a pattern that widens the stance for toed-in feet, turn
+/// without one foot touching the other, and on the realistic servo model too.
+#[test]
+fn the_curved_styles_turn_with_colliding_soles_without_the_feet_touching() {
+    for (style, scene) in [("left", None), ("right", None), ("left", Some("config/scenes/op3-xm430.toml"))] {
+        let mut args =
+            vec!["sim", "--duration", "16", "--style-at", if style == "left" { "4=left" } else { "4=right" }];
+        args.extend(["--no-heading-hold", "--json"]);
+        if let Some(s) = scene {
+            args.extend(["--scene", s]);
+        }
+        let out = std::process::Command::new(BIN).args(&args).current_dir(root()).output().unwrap();
+        assert!(out.status.success(), "{args:?}: {}", String::from_utf8_lossy(&out.stderr));
+        let j: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+        let (h, soles) = (j["heading_change_deg"].as_f64().unwrap(), &j["sole_clearance"]);
+        println!("{style} {scene:?}: {h:.0} deg, soles {soles}");
+        assert!(j["falls"] == 0 && h.abs() > 600.0 && h.signum() == if style == "left" { 1.0 } else { -1.0 }, "{j}");
+        assert_eq!(soles["touching_share"].as_f64(), Some(0.0), "{args:?}: {soles}");
+        assert!(soles["min_m"].as_f64().unwrap() > 0.002, "{args:?}: {soles}");
+    }
+}

@@ -64,7 +64,16 @@ pub fn run(a: PatternArgs) -> anyhow::Result<()> {
             let p = Pattern::from_config(&cfg, n).expect("checked above");
             let file = dir.join(format!("{n}.csv"));
             let rows = p.write_csv(&file, cfg.rate_hz, cfg.cycles)?;
-            println!("{n}: {} ({rows} samples, {} cycles of {:.3} s)", file.display(), cfg.cycles, p.params.period_s);
+            let wide = match p.widening() {
+                w if w > 0.0 => format!(", each foot {:.1} mm wider for the [limits]", 1e3 * w),
+                _ => String::new(),
+            };
+            println!(
+                "{n}: {} ({rows} samples, {} cycles of {:.3} s{wide})",
+                file.display(),
+                cfg.cycles,
+                p.params.period_s
+            );
         }
     }
     if a.check {

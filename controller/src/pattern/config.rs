@@ -8,6 +8,7 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use super::ik::LegGeometry;
+use super::sole::Sole;
 
 /// Errors reading a pattern config.
 #[derive(Debug, thiserror::Error)]
@@ -81,6 +82,9 @@ pub struct StyleSpec {
     pub name: String,
     /// Its parameters (`[walk]` with the style's overrides).
     pub params: WalkParams,
+    /// Outward shift of each foot the `[limits]` need for this style, m (the ankle-point
+    /// spacing, and the sole gap where a `[sole]` is given).
+    pub widen_m: f64,
 }
 
 /// A parsed pattern config.
@@ -102,6 +106,11 @@ pub struct PatternConfig {
     /// Smallest lateral distance between the two ankle points a style may bring them to, m
     /// (`[limits] min_foot_spacing_m`): sideways steps widen the stance to keep it.
     pub min_foot_spacing_m: f64,
+    /// The sole's footprint (`[sole]`), if given.
+    pub sole: Option<Sole>,
+    /// Smallest clearance between the two soles a style may bring them to, m (`[limits]
+    /// min_sole_gap_m`; 0 without a `[sole]`): turning styles widen the stance to keep it.
+    pub min_sole_gap_m: f64,
 }
 
 /// `[limits]`: bounds every style keeps.
@@ -109,13 +118,21 @@ pub struct PatternConfig {
 #[serde(deny_unknown_fields)]
 struct RawLimits {
     /// Smallest lateral ankle-point spacing, m.
+    #[serde(default = "default_foot_spacing")]
     min_foot_spacing_m: f64,
+    /// Smallest sole clearance, m (needs `[sole]`).
+    #[serde(default)]
+    min_sole_gap_m: f64,
+}
+
+/// The OP3's standing spacing: the two hip points 2 × 0.035 m apart.
+fn default_foot_spacing() -> f64 {
+    0.07
 }
 
 impl Default for RawLimits {
     fn default() -> Self {
-        // The OP3's standing spacing: the two hip points 2 × 0.035 m apart.
-        RawLimits { min_foot_spacing_m: 0.07 }
+        RawLimits { min_foot_spacing_m: default_foot_spacing(), min_sole_gap_m: 0.0 }
     }
 }
 
@@ -131,6 +148,8 @@ struct Raw {
     walk: WalkParams,
     #[serde(default)]
     limits: RawLimits,
+    #[serde(default)]
+    sole: Option<Sole>,
     style: Vec<toml::Table>,
 }
 
@@ -187,6 +206,28 @@ impl PatternConfig {
         if !(gap.is_finite() && (0.0..=0.2).contains(&gap)) {
             return Err(key("limits.min_foot_spacing_m".into(), format!("expected 0..=0.2 m, found {gap}")));
         }
+        if let Some(sole) = &raw.sole {
+            for (k, v, lo, hi) in [
+                ("length_m", sole.length_m, 1e-3, 0.5),
+                ("width_m", sole.width_m, 1e-3, 0.5),
+                ("forward_m", sole.forward_m, -0.1, 0.1),
+                ("outward_m", sole.outward_m, -0.1, 0.1),
+            ] {
+                if !(v.is_finite() && (lo..=hi).contains(&v)) {
+                    return Err(key(format!("sole.{k}"), format!("expected {lo}..={hi} m, found {v}")));
+                }
+            }
+        }
+        let sole_gap = raw.limits.min_sole_gap_m;
+        if !(sole_gap.is_finite() && (0.0..=0.1).contains(&sole_gap)) {
+            return Err(key("limits.min_sole_gap_m".into(), format!("expected 0..=0.1 m, found {sole_gap}")));
+        }
+        if sole_gap > 0.0 && raw.sole.is_none() {
+            return Err(key(
+                "limits.min_sole_gap_m".into(),
+                "needs a [sole] table (the footprint to keep apart: length_m, width_m, forward_m, outward_m)".into(),
+            ));
+        }
         let base = toml::Table::try_from(&raw.walk)
             .map_err(|e| PatternConfigError::Parse { path: p(), message: e.to_string() })?;
         let mut styles = Vec::with_capacity(raw.style.len());
@@ -229,9 +270,9 @@ impl PatternConfig {
             let params: WalkParams =
                 merged.try_into().map_err(|e: toml::de::Error| key(format!("style[{i}]"), e.to_string()))?;
             validate(&params).map_err(|(k, r)| key(format!("style[{i}] ({name}).{k}"), r))?;
-            styles.push(StyleSpec { name, params });
+            styles.push(StyleSpec { name, params, widen_m: 0.0 });
         }
-        Ok(PatternConfig {
+        let mut cfg = PatternConfig {
             path: p(),
             geometry: g,
             rate_hz: raw.output.rate_hz,
@@ -239,7 +280,23 @@ impl PatternConfig {
             stand: raw.stand,
             styles,
             min_foot_spacing_m: gap,
-        })
+            sole: raw.sole,
+            min_sole_gap_m: sole_gap,
+        };
+        for i in 0..cfg.styles.len() {
+            let name = cfg.styles[i].name.clone();
+            let pattern = super::Pattern::from_config(&cfg, &name).expect("a style of this config");
+            cfg.styles[i].widen_m = pattern.limits_widening(cfg.sole.as_ref(), sole_gap).ok_or_else(|| {
+                key(
+                    format!("style[{i}] ({name})"),
+                    format!(
+                        "no stance up to 0.2 m wider keeps the soles {sole_gap} m apart ([limits] min_sole_gap_m): \
+                         turn less per cycle (turn_deg) or lower the gap"
+                    ),
+                )
+            })?;
+        }
+        Ok(cfg)
     }
 
     /// The style called `name`.
@@ -292,5 +349,43 @@ mod tests {
         let bad = SHIPPED.replace("min_foot_spacing_m = 0.07", "min_foot_spacing_m = -0.01");
         let e = PatternConfig::parse(&bad, Path::new("walk.toml")).unwrap_err().to_string();
         assert!(e.contains("limits.min_foot_spacing_m"), "{e}");
+    }
+
+    #[test]
+    fn the_sole_limit_widens_the_turning_styles_only_and_needs_a_sole() {
+        let c = PatternConfig::parse(SHIPPED, Path::new("walk.toml")).unwrap();
+        let sole = c.sole.expect("the shipped gait gives the OP3's sole");
+        assert!(sole.length_m > 0.1 && sole.width_m > 0.05, "{sole:?}");
+        let wide = |n: &str| c.style(n).unwrap().widen_m;
+        for n in ["straight", "slow", "fast"] {
+            assert_eq!(wide(n), 0.0, "{n}: straight walking keeps the standing gap");
+        }
+        for n in ["left", "right", "spot_left", "spot_right"] {
+            assert!(wide(n) > 0.003, "{n}: the toed-in feet need a wider stance ({} m)", wide(n));
+        }
+        // Sideways styles keep the ankle spacing; their feet do not yaw, so the sole gap adds nothing.
+        let no_sole = SHIPPED.replace("min_sole_gap_m = 0.017", "min_sole_gap_m = 0.0");
+        let without = PatternConfig::parse(&no_sole, Path::new("walk.toml")).unwrap();
+        assert_eq!(wide("side_left"), without.style("side_left").unwrap().widen_m);
+        assert_eq!(without.style("left").unwrap().widen_m, 0.0);
+        // A gap without a footprint, or out of range, is refused naming the key.
+        let start = SHIPPED.find("[sole]").unwrap();
+        let end = SHIPPED[start..].find("\n\n").unwrap() + start;
+        let no_table = format!("{}{}", &SHIPPED[..start], &SHIPPED[end..]);
+        let e = PatternConfig::parse(&no_table, Path::new("walk.toml")).unwrap_err().to_string();
+        assert!(e.contains("limits.min_sole_gap_m") && e.contains("[sole]"), "{e}");
+        let bad = SHIPPED.replace("width_m = 0.078", "width_m = -0.078");
+        let e = PatternConfig::parse(&bad, Path::new("walk.toml")).unwrap_err().to_string();
+        assert!(e.contains("sole.width_m") && e.contains("-0.078"), "{e}");
+        // A gap no stance can keep names the style.
+        let bad = SHIPPED
+            .replace("min_sole_gap_m = 0.017", "min_sole_gap_m = 0.1")
+            .replace("turn_deg = 45.0", "turn_deg = 90.0");
+        match PatternConfig::parse(&bad, Path::new("walk.toml")) {
+            Err(e) => {
+                assert!(e.to_string().contains("style[1] (left)") && e.to_string().contains("min_sole_gap_m"), "{e}")
+            }
+            Ok(c) => assert!(c.style("left").unwrap().widen_m > 0.05, "or a very wide stance"),
+        }
     }
 }

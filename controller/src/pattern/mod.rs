@@ -8,6 +8,7 @@
 //!
 //! - [`ik`]: leg inverse (and forward) kinematics, torso frame → bus joint angles.
 //! - [`walk`]: the gait: phase → foot targets → joint angles.
+//! - [`sole`]: the soles' footprints and the stance widening that keeps them apart.
 //! - [`config`]: the TOML parameters (`config/gaits/op3-walk.toml`).
 //! - `check` (feature `sim`): replay a pattern open-loop in MuJoCo (`synergait pattern --check`).
 //!
@@ -18,8 +19,10 @@
 pub mod check;
 pub mod config;
 pub mod ik;
+pub mod sole;
 pub mod walk;
 
 pub use config::{PatternConfig, PatternConfigError, WalkParams};
 pub use ik::{FootTarget, IkError, LegGeometry, Side};
+pub use sole::Sole;
 pub use walk::{Pattern, PatternError};

@@ -9,7 +9,9 @@
 //! vertical (hip yaw): `turn_deg` per cycle. Sideways stepping moves the feet across the same
 //! way as forward walking moves them fore and aft (`lateral_m` per single step, + = left): the
 //! leading foot steps out, the other follows in, and if that would bring the ankle points closer
-//! than `[limits] min_foot_spacing_m` both feet stand wider by the difference. The body sways
+//! than `[limits] min_foot_spacing_m` both feet stand wider by the difference. With a `[sole]`
+//! footprint and `[limits] min_sole_gap_m`, a style whose soles would come closer than that at
+//! some phase (the toed-in feet of a turning style) stands wider until they do not. The body sways
 //! sideways over the stance foot by `sway_m` (sinusoid, phase lead `sway_lead`); the shoulders
 //! swing opposite to the legs.
 
@@ -18,6 +20,7 @@ use std::path::Path;
 
 use super::config::{PatternConfig, WalkParams};
 use super::ik::{leg_ik, FootTarget, IkError, LegGeometry, Side};
+use super::sole::{widening_for_gap, FootPose, Sole};
 
 /// Errors generating or writing a pattern.
 #[derive(Debug, thiserror::Error)]
@@ -76,7 +79,13 @@ pub struct Pattern {
     pub shoulder_stand: [f64; 2],
     /// Smallest lateral distance between the ankle points, m.
     pub min_foot_spacing_m: f64,
+    /// Outward shift of each foot from its place below the hip (beyond `foot_y_m`), m: what the
+    /// spacing and sole limits need ([`Pattern::limits_widening`]).
+    widen_m: f64,
 }
+
+/// Phases per cycle at which the sole clearance is checked.
+const SOLE_PHASES: usize = 400;
 
 /// Where one foot is at a phase relative to its standing place: fore-aft, sideways (+ = left)
 /// and lift (m), yaw (rad).
@@ -99,7 +108,35 @@ impl Pattern {
             params: s.params.clone(),
             shoulder_stand: [sho("r_sho_pitch"), sho("l_sho_pitch")],
             min_foot_spacing_m: cfg.min_foot_spacing_m,
+            widen_m: s.widen_m,
         })
+    }
+
+    /// The outward shift of each foot, m, that keeps the ankle points `min_foot_spacing_m` apart
+    /// sideways and, with a `sole`, the two footprints `min_sole_gap_m` apart at every phase
+    /// (checked at [`SOLE_PHASES`] phases, swing feet counted as if on the ground); `None` if no
+    /// widening up to 0.2 m keeps the soles apart.
+    pub fn limits_widening(&self, sole: Option<&Sole>, min_sole_gap_m: f64) -> Option<f64> {
+        let spacing = self.spacing_widening();
+        let Some(sole) = sole else { return Some(spacing) };
+        let w = &self.params;
+        let feet = |phi: f64| {
+            let at = |side: Side| {
+                let f = self.foot(side, phi);
+                FootPose {
+                    x: w.foot_x_m + f.x,
+                    y: side.sign() * (self.geometry.hip_y_m + w.foot_y_m) + f.y,
+                    yaw: f.yaw,
+                }
+            };
+            (at(Side::Left), at(Side::Right))
+        };
+        widening_for_gap(sole, min_sole_gap_m, spacing, SOLE_PHASES, feet)
+    }
+
+    /// The outward shift of each foot the limits need, m (fixed when the pattern is made).
+    pub fn widening(&self) -> f64 {
+        self.widen_m
     }
 
     /// Half the sideways stance travel of each foot relative to the body, m (signed as
@@ -111,7 +148,7 @@ impl Pattern {
     /// Extra outward offset of each foot, m, so that the ankle points never come closer than
     /// `min_foot_spacing_m`, from both feet's sideways extremes (a bound: in double support the
     /// feet never reach them at once, so the stance ends up a few millimetres wider).
-    fn widening(&self) -> f64 {
+    fn spacing_widening(&self) -> f64 {
         let nominal = 2.0 * (self.geometry.hip_y_m + self.params.foot_y_m);
         let narrowest = nominal - 2.0 * self.y_amp().abs();
         (0.5 * (self.min_foot_spacing_m - narrowest)).max(0.0)
@@ -120,7 +157,7 @@ impl Pattern {
     /// Lateral distance between the ankle points at phase `phi` ∈ [0, 1), m.
     pub fn foot_spacing(&self, phi: f64) -> f64 {
         let (r, l) = (self.foot(Side::Right, phi), self.foot(Side::Left, phi));
-        2.0 * (self.geometry.hip_y_m + self.params.foot_y_m + self.widening()) + l.y - r.y
+        2.0 * (self.geometry.hip_y_m + self.params.foot_y_m + self.widen_m) + l.y - r.y
     }
 
     /// Fraction of a cycle one foot swings.
@@ -168,7 +205,7 @@ impl Pattern {
         let w = &self.params;
         let phi = (t / w.period_s).rem_euclid(1.0);
         let sway = w.sway_m * (2.0 * PI * (phi + w.sway_lead)).sin();
-        let wide = self.widening();
+        let wide = self.widen_m;
         let mut q = [0.0; 14];
         for (k, side) in [Side::Right, Side::Left].into_iter().enumerate() {
             let fp = self.foot(side, phi);
@@ -259,13 +296,16 @@ mod tests {
     }
 
     fn pat(p: WalkParams) -> Pattern {
-        Pattern {
+        let mut pt = Pattern {
             name: "t".into(),
             geometry: LegGeometry::OP3,
             params: p,
             shoulder_stand: [0.0, 0.0],
             min_foot_spacing_m: 0.07,
-        }
+            widen_m: 0.0,
+        };
+        pt.widen_m = pt.limits_widening(None, 0.0).unwrap();
+        pt
     }
 
     #[test]
@@ -376,5 +416,43 @@ mod tests {
         }
         let e = pat(WalkParams { height_m: 0.2205, step_m: 0.08, ..params() }).sample(100.0, 2).unwrap_err();
         assert!(e.to_string().contains("style 't'") && e.to_string().contains("out of reach"), "{e}");
+    }
+
+    #[test]
+    fn with_the_sole_limit_the_turning_feet_keep_the_gap_at_every_phase() {
+        use crate::pattern::sole::gap;
+        let sole = Sole { length_m: 0.127, width_m: 0.078, forward_m: 0.0, outward_m: 0.0125 };
+        for (step, turn) in [(0.05, 45.0), (0.0, 45.0), (0.0, -45.0), (0.05, -30.0)] {
+            let mut p = pat(WalkParams { step_m: step, turn_deg: turn, ..params() });
+            // The soles' gap over a cycle with the pattern's widening.
+            let narrowest = |p: &Pattern| {
+                (0..1000)
+                    .map(|k| {
+                        let phi = k as f64 / 1000.0;
+                        let at = |side: Side| {
+                            let f = p.foot(side, phi);
+                            let y = side.sign() * (p.geometry.hip_y_m + p.params.foot_y_m + p.widen_m) + f.y;
+                            FootPose { x: p.params.foot_x_m + f.x, y, yaw: f.yaw }
+                        };
+                        gap(&sole, at(Side::Left), at(Side::Right))
+                    })
+                    .fold(f64::INFINITY, f64::min)
+            };
+            let before = narrowest(&p);
+            assert!(before < 0.01, "step {step} turn {turn}: without the limit the soles come close ({before} m)");
+            p.widen_m = p.limits_widening(Some(&sole), 0.017).unwrap();
+            let after = narrowest(&p);
+            assert!(after >= 0.017 - 1e-4, "step {step} turn {turn}: {after} m at {} m wider", p.widen_m);
+            // ... and the poses solve with the ankle points as wide as the widening says.
+            let (_, poses) = p.sample(100.0, 1).unwrap();
+            assert!(poses.iter().all(|q| q.iter().all(|v| v.is_finite())));
+            assert!(
+                (p.foot_spacing(0.0)
+                    - (0.07 + 2.0 * p.widen_m)
+                    - (p.foot(Side::Left, 0.0).y - p.foot(Side::Right, 0.0).y))
+                    .abs()
+                    < 1e-12
+            );
+        }
     }
 }
