@@ -651,6 +651,17 @@ pub const DEFAULT_PHYSICS_DT: f64 = 0.002;
 pub const DEFAULT_CONTROL_DT: f64 = 0.008;
 
 impl SceneConfig {
+    /// This scene with the servo file `path` (one `[servo]` table, see [`ServoConfig::load`]) in
+    /// place of every robot's servo model, e.g. `config/robots/servo-xm430.toml`, the realistic
+    /// XM430 model, on any scene. Errors name the servo file and the key.
+    pub fn with_servo_file(mut self, path: &Path) -> Result<Self> {
+        let servo = ServoConfig::load(path)?;
+        for p in &mut self.robots {
+            p.robot = p.robot.clone().with_servo(servo.clone(), path)?;
+        }
+        Ok(self)
+    }
+
     /// One robot at the origin, default periods (2 ms physics, 8 ms control).
     pub fn single(robot: RobotConfig) -> Self {
         Self::grid(robot, 1, 1.0)

@@ -311,3 +311,38 @@ fn sweep_and_sim_run_the_xm430_scene_and_sim_reruns_its_randomised_trial() {
         run(&["sweep", "--scene", "no-such-scene.toml", "--trials", "1", "--push-trials", "0", "--duration", "1"]);
     assert!(!ok && err.contains("no-such-scene.toml"), "{err}");
 }
+
+#[test]
+fn the_servo_flag_puts_the_xm430_model_on_any_scene() {
+    // `--servo FILE` swaps every robot's servo model, on the config's own scene as the shipped
+    // xm430 scene does (the same walk to the bit), and on a multi-robot scene.
+    let servo = concat!(env!("CARGO_MANIFEST_DIR"), "/../config/robots/servo-xm430.toml");
+    let scene = concat!(env!("CARGO_MANIFEST_DIR"), "/../config/scenes/op3-xm430.toml");
+    let sim = |extra: &[&str]| {
+        let (ok, out, err) = run(&[&["sim", "--duration", "4", "--json"][..], extra].concat());
+        assert!(ok, "{extra:?}: {err}");
+        serde_json::from_str::<serde_json::Value>(&out).unwrap()
+    };
+    let (flag, shipped, flat) = (sim(&["--servo", servo]), sim(&["--scene", scene]), sim(&[]));
+    assert_eq!(flag["distance_m"], shipped["distance_m"], "{flag} / {shipped}");
+    assert_eq!(flag["servo_saturation"]["model"], "xm430");
+    assert_ne!(flag["distance_m"], flat["distance_m"]);
+    let follow = concat!(env!("CARGO_MANIFEST_DIR"), "/../config/scenes/follow.toml");
+    let on_scene = sim(&["--scene", follow, "--servo", servo]);
+    assert_eq!(on_scene["robots"].as_array().map(Vec::len), Some(2), "{on_scene}");
+    assert_eq!(on_scene["servo_saturation"]["model"], "xm430", "{on_scene}");
+    // The sweep takes it too, for every trial.
+    let sweep = |extra: &[&str]| {
+        let args = ["sweep", "--trials", "1", "--push-trials", "0", "--duration", "3", "--json"];
+        let (ok, out, err) = run(&[&args[..], extra].concat());
+        assert!(ok, "{err}");
+        serde_json::from_str::<serde_json::Value>(&out).unwrap()["trials"][0]["distance_m"].clone()
+    };
+    assert_eq!(sweep(&["--servo", servo]), sweep(&["--scene", scene]));
+    // A missing or broken servo file names the flag and the file.
+    let (ok, _, err) = run(&["sim", "--duration", "1", "--servo", "no-such-servo.toml"]);
+    assert!(!ok && err.contains("--servo") && err.contains("no-such-servo.toml"), "{err}");
+    let robot = concat!(env!("CARGO_MANIFEST_DIR"), "/../config/robots/op3-sim.toml");
+    let (ok, _, err) = run(&["sim", "--duration", "1", "--servo", robot]);
+    assert!(!ok && err.contains("--servo") && err.contains("op3-sim.toml"), "{err}");
+}

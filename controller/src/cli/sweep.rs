@@ -11,7 +11,7 @@ use crate::scenario::sweep::{sweep_with_progress, PushDir, RandomRanges, SweepSe
 /// Arguments of `synergait sweep`.
 #[derive(Debug, Clone, clap::Args)]
 #[command(
-    after_help = "Examples:\n  synergait sweep\n  synergait sweep --trials 4 --push-trials 2 --duration 10 --json\n  synergait sweep --randomize --trials 100 --push-trials 0 --duration 30\n  synergait sweep --trials 0 --push-trials 10 --push-ns 1.5 --push-dir backward --duration 20\n  synergait sweep --scene config/scenes/op3-xm430.toml   # on the realistic servo model\n\nThe walking targets: >= 19 of 20 walk trials walk 60 s; >= 80 % of the push trials survive."
+    after_help = "Examples:\n  synergait sweep\n  synergait sweep --trials 4 --push-trials 2 --duration 10 --json\n  synergait sweep --randomize --trials 100 --push-trials 0 --duration 30\n  synergait sweep --trials 0 --push-trials 10 --push-ns 1.5 --push-dir backward --duration 20\n  synergait sweep --scene config/scenes/op3-xm430.toml   # on the realistic servo model\n  synergait sweep --servo config/robots/servo-xm430.toml   # the same, on the config's own scene\n\nThe walking targets: >= 19 of 20 walk trials walk 60 s; >= 80 % of the push trials survive."
 )]
 pub struct SweepArgs {
     /// Control config [default: config/control/default.toml].
@@ -24,6 +24,10 @@ pub struct SweepArgs {
     /// config/scenes/op3-xm430.toml (the realistic XM430 servo model).
     #[arg(long, value_name = "TOML")]
     pub scene: Option<PathBuf>,
+    /// Servo file put in place of every robot's servo model in every trial, e.g.
+    /// config/robots/servo-xm430.toml (the realistic XM430 servo model) on any scene.
+    #[arg(long, value_name = "TOML")]
+    pub servo: Option<PathBuf>,
     /// Walk trials (random friction and joint offsets).
     #[arg(long, default_value_t = SweepSettings::default().trials, value_name = "N")]
     pub trials: usize,
@@ -94,6 +98,7 @@ impl From<&SweepArgs> for SweepSettings {
             config: a.config.clone(),
             model: a.model.clone(),
             scene: a.scene.clone(),
+            servo: a.servo.clone(),
             trials: a.trials,
             push_trials: a.push_trials,
             duration: a.duration,

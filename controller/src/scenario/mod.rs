@@ -167,6 +167,10 @@ pub struct Scenario {
     /// Pushes, floor friction and initial joint offsets (simulation).
     #[cfg(feature = "sim")]
     pub perturbations: Perturbations,
+    /// A servo file (one `[servo]` table, e.g. `config/robots/servo-xm430.toml`) put in place of
+    /// every simulated robot's servo model (`--servo`); `None`: the robots' own.
+    #[cfg(feature = "sim")]
+    pub servo: Option<PathBuf>,
 }
 
 impl Default for Scenario {
@@ -189,6 +193,8 @@ impl Default for Scenario {
             obstacles: Vec::new(),
             #[cfg(feature = "sim")]
             perturbations: Perturbations::default(),
+            #[cfg(feature = "sim")]
+            servo: None,
         }
     }
 }

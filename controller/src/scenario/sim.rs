@@ -81,6 +81,17 @@ pub fn scene_world(cfg: &ControlConfig, scene: SceneConfig, robots: Option<usize
     Ok(World::new(&scene)?)
 }
 
+/// `scene` with the servo file `servo` (`--servo`) in place of every robot's servo model, if
+/// given; errors name the flag and the file.
+fn with_servo(scene: SceneConfig, servo: Option<&std::path::Path>) -> Result<SceneConfig, ScenarioError> {
+    match servo {
+        Some(p) => {
+            scene.with_servo_file(p).map_err(|e| ScenarioError::Invalid(format!("--servo {}: {e}", p.display())))
+        }
+        None => Ok(scene),
+    }
+}
+
 /// Applies `s`'s perturbations to a freshly built `world`: floor friction, seeded initial joint
 /// offsets (per robot, from the seed), and returns the pushes (one per robot). Bad values are
 /// errors naming the flag.
@@ -203,9 +214,9 @@ impl Runner<'_> {
                         sc.path.display()
                     )));
                 }
-                scene_world(&cfg, sc.config.clone(), None)?
+                scene_world(&cfg, with_servo(sc.config.clone(), s.servo.as_deref())?, None)?
             }
-            None => world(&cfg, s.robots)?,
+            None => scene_world(&cfg, with_servo(SceneConfig::load(&cfg.scene)?, s.servo.as_deref())?, s.robots)?,
         };
         if let Some(v) = &self.variation {
             for r in 0..world.robot_count() {

@@ -41,6 +41,9 @@ pub struct SweepSettings {
     /// A scene file replacing the control config's `scene` in every trial (e.g.
     /// `config/scenes/op3-xm430.toml`, the realistic servo model); `None`: the config's.
     pub scene: Option<PathBuf>,
+    /// A servo file put in place of every robot's servo model in every trial (e.g.
+    /// `config/robots/servo-xm430.toml`); `None`: the robots' own.
+    pub servo: Option<PathBuf>,
     /// Walk trials (random friction and joint offsets).
     pub trials: usize,
     /// Push trials (sideways push mid-walk, alternating left/right).
@@ -271,6 +274,7 @@ impl Default for SweepSettings {
             config: None,
             model: None,
             scene: None,
+            servo: None,
             trials: 20,
             push_trials: 10,
             duration: super::DEFAULT_DURATION_S,
@@ -397,6 +401,7 @@ fn plan(a: &SweepSettings, push_at: f64) -> Vec<(Trial, Scenario)> {
         control: a.config.clone(),
         model: a.model.clone(),
         scene: a.scene.clone(),
+        servo: a.servo.clone(),
         duration_s: a.duration,
         ..Scenario::default()
     };
