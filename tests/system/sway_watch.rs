@@ -48,12 +48,13 @@ fn sim(control: &Path, args: &[&str]) -> serde_json::Value {
 
 #[test]
 fn stiff_lightly_damped_xm430_robots_walk_with_the_watch_and_fall_without() {
-    // `sweep --randomize` walk trials 3 and 36 on the xm430 model (servo kp 1.10× and 1.15×,
-    // damping 0.71× and 0.75×, 2 ticks of latency; measured: they fall at 4.2 and 8.0 s without
-    // the watch and walk 30 s with it; it trips on the backward pitch at 3.5 s).
+    // `sweep --randomize` walk trials 33 and 87 on the xm430 model (damping 0.72× and 0.74×,
+    // 2 and 3 ticks of latency; 87 also kp 0.91× and a 0.23 kg payload; measured: they fall at
+    // 7.4 and 4.5 s without the watch and walk 30 s with it; it trips on the backward pitch at
+    // 3.3 and 3.6 s).
     let (control, scene) = (shipped(), xm430_scene());
     let off = without_watch(&control);
-    for seed in ["3", "36"] {
+    for seed in ["33", "87"] {
         let args = ["--randomize", "--seed", seed, "--joint-noise", "0.05", "--duration", "10", "--scene", &scene];
         let with = sim(&control, &args);
         assert_eq!(with["falls"], 0, "seed {seed} with the watch: {}", with["fall_time_s"]);
