@@ -98,8 +98,8 @@ fn a_live_sideways_command_without_sideways_styles_is_dropped_and_counted() {
 #[test]
 fn sideways_with_the_heading_hold_keeps_the_heading() {
     // 16 s at the full sideways speed each way, on the shipped servo model. Measured with
-    // `[behaviour.command.hold] enabled = false`: −11° and +12° (over 30 s: −28° and +24°, and
-    // about ±100° on the xm430 model); with the hold +2° both ways.
+    // `[behaviour.command.hold] enabled = false`: −12° and +15° (16 s; about ±100° over 30 s on the
+    // xm430 model).
     let run = |vy: f64| {
         let mut s = synergait_system_tests::scenario(20.0).velocity_at(4.0, 0.0, vy, 0.0);
         s.model = Some(root().join(OMNI));
@@ -140,8 +140,9 @@ fn telemetry_records_the_sideways_part_of_a_command() {
 #[test]
 fn the_menagerie_op3_holds_a_turn_command_on_the_spot_and_a_sideways_heading() {
     // `config/control/menagerie.toml` as shipped (the hold on). 10 s at 0.6 rad/s: a shortened
-    // 25°/s (measured 340°; without the hold the styles turn it 183°); 10 s at 0.05 m/s
-    // sideways: within 10° (measured 4°; without the hold 17°, and −57° over 30 s).
+    // 25°/s (measured 345°; without the hold the styles turn it 318°, so this part checks that
+    // the hold keeps the turn at its rate); 10 s at 0.05 m/s sideways: within 10° (without the
+    // hold up to 13°).
     let Some(_) = synergait_system_tests::shared(
         "data/robots/robotis_op3/scene_lite.xml",
         "the_menagerie_op3_holds_a_turn_command_on_the_spot_and_a_sideways_heading",
