@@ -34,7 +34,7 @@ fn the_feet_keep_clear_standing_and_meet_without_passing_through_when_the_hips_t
     println!("standing: {c:?}");
     // Ankles 0.07 m apart, soles 0.078 m wide and 0.0125 m outboard: a gap of about 17 mm.
     assert!(c.ticks > 0 && c.touching_ticks == 0 && c.min_m > 0.01 && c.min_m < 0.03, "{c:?}");
-    // Toes or heels in by 0.45 rad: the toe is 87.5 mm ahead of the ankle, the heel 39.5 mm behind.
+    // Toes or heels in by 0.45 rad: the toe and the heel are 63.5 mm ahead of and behind the ankle.
     let mut turned = Vec::new();
     for yaw in [0.45, -0.45] {
         let mut w = World::single(common::own_op3()).unwrap();
