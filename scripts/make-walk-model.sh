@@ -3,9 +3,11 @@
 #   GAIT --(synergait pattern)--> DEMOS/<style>.csv
 #   --(synergait learn: the chosen [[style]]s of GAIT in its order, shared sources, per-style
 #      delays, seed 1)--> MODEL
-# Without MODEL it regenerates the two shipped models from config/gaits/op3-walk.toml:
+# Without MODEL it regenerates the three shipped models: from config/gaits/op3-walk.toml
 #   config/models/op3-walk.toml  straight, left, right, slow, fast; 4 sources (the default gait)
 #   config/models/op3-omni.toml  every style, with sideways and on-the-spot stepping; 5 sources
+# and from config/gaits/op3-fast.toml
+#   config/models/op3-fast.toml  its straight, left and right; 4 sources (the fast gait)
 # Deterministic (fixed seed): a re-run reproduces the shipped models; tests/system/pattern.rs
 # checks that the pipeline reproduces them within 1e-6 rad.
 #
@@ -62,4 +64,7 @@ if [ -n "$model" ]; then
 else
   learn config/models/op3-walk.toml 4 straight,left,right,slow,fast
   learn config/models/op3-omni.toml 5
+  gait=config/gaits/op3-fast.toml
+  listing=$("$bin" pattern --config "$gait" -o "$demos/fast")
+  learn config/models/op3-fast.toml 4
 fi

@@ -150,13 +150,19 @@ fn a_gait_cycle_shorter_than_half_a_second_is_learned_at_its_own_period_with_min
 }
 
 /// `scripts/make-walk-model.sh` with `STYLES` (comma list, empty = all) and `SOURCES` into a
-/// temp model, compared with the shipped `config/models/<shipped>`.
+/// temp model, compared with the shipped `config/models/<shipped>`; the default gait file.
 fn recipe_reproduces(shipped: &str, styles: &str, sources: &str) {
+    recipe_reproduces_from("op3-walk.toml", shipped, styles, sources);
+}
+
+/// [`recipe_reproduces`] from the gait file `config/gaits/<gait>`.
+fn recipe_reproduces_from(gait: &str, shipped: &str, styles: &str, sources: &str) {
     let dir = tempfile::tempdir().unwrap();
     let model = dir.path().join("walk.toml");
     let o = Command::new("bash")
         .arg(root().join("scripts/make-walk-model.sh"))
         .env("SYNERGAIT_BIN", BIN)
+        .env("GAIT", root().join("config/gaits").join(gait))
         .env("MODEL", &model)
         .env("DEMOS", dir.path().join("demos"))
         .env("STYLES", styles)
@@ -198,4 +204,9 @@ fn the_shipped_omnidirectional_model_is_reproduced_by_its_recipe() {
     let all: Vec<&str> = cfg.styles.iter().map(|s| s.name.as_str()).collect();
     assert_eq!(names, all, "the omnidirectional model has every style of the gait file");
     recipe_reproduces("op3-omni.toml", "", "5");
+}
+
+#[test]
+fn the_shipped_fast_model_is_reproduced_by_its_recipe() {
+    recipe_reproduces_from("op3-fast.toml", "op3-fast.toml", "", "4");
 }

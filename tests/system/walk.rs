@@ -288,3 +288,27 @@ fn the_curved_styles_turn_with_colliding_soles_without_the_feet_touching() {
         assert!(soles["min_m"].as_f64().unwrap() > 0.002, "{args:?}: {soles}");
     }
 }
+
+/// The fast gait (`config/models/op3-fast.toml`, from `config/gaits/op3-fast.toml`) on the
+/// realistic servo model: a quarter metre per second with the knees at the servos' limit on few
+/// ticks (measured over 60 s: 0.270 m/s, knees 1.8 %), and its curved style still turns with the
+/// feet apart.
+#[test]
+fn the_fast_gait_walks_a_quarter_metre_a_second_on_the_realistic_servo_model() {
+    let sim = |extra: &[&str]| {
+        let mut args =
+            vec!["sim", "--model", "config/models/op3-fast.toml", "--scene", "config/scenes/op3-xm430.toml", "--json"];
+        args.extend(extra);
+        let out = std::process::Command::new(BIN).args(&args).current_dir(root()).output().unwrap();
+        assert!(out.status.success(), "{args:?}: {}", String::from_utf8_lossy(&out.stderr));
+        serde_json::from_slice::<serde_json::Value>(&out.stdout).unwrap()
+    };
+    let j = sim(&["--duration", "20"]);
+    let (v, knees) = (j["mean_speed_mps"].as_f64().unwrap(), j["servo_saturation"]["knees"].as_f64().unwrap());
+    println!("fast gait, 20 s: {v:.3} m/s, knees {:.1} %", 100.0 * knees);
+    assert!(j["falls"] == 0 && v >= 0.25 && knees < 0.05, "{j}");
+    let j = sim(&["--duration", "12", "--style-at", "4=left", "--no-heading-hold"]);
+    let h = j["heading_change_deg"].as_f64().unwrap();
+    assert!(j["falls"] == 0 && h > 300.0, "{j}");
+    assert_eq!(j["sole_clearance"]["touching_share"].as_f64(), Some(0.0), "{}", j["sole_clearance"]);
+}
