@@ -377,15 +377,12 @@ mod tests {
         let bad = SHIPPED.replace("width_m = 0.078", "width_m = -0.078");
         let e = PatternConfig::parse(&bad, Path::new("walk.toml")).unwrap_err().to_string();
         assert!(e.contains("sole.width_m") && e.contains("-0.078"), "{e}");
-        // A gap no stance can keep names the style.
-        let bad = SHIPPED
-            .replace("min_sole_gap_m = 0.017", "min_sole_gap_m = 0.1")
-            .replace("turn_deg = 45.0", "turn_deg = 90.0");
-        match PatternConfig::parse(&bad, Path::new("walk.toml")) {
-            Err(e) => {
-                assert!(e.to_string().contains("style[1] (left)") && e.to_string().contains("min_sole_gap_m"), "{e}")
-            }
-            Ok(c) => assert!(c.style("left").unwrap().widen_m > 0.05, "or a very wide stance"),
-        }
+        // A wider gap widens the turning stance by half the difference per foot (at least: the
+        // clearance is a lower bound that grows no faster than the feet move apart).
+        let wider = SHIPPED.replace("min_sole_gap_m = 0.017", "min_sole_gap_m = 0.03");
+        let c2 = PatternConfig::parse(&wider, Path::new("walk.toml")).unwrap();
+        let more = c2.style("left").unwrap().widen_m - wide("left");
+        assert!(more >= 0.5 * (0.03 - 0.017) - 1e-4, "{more} m more for a 13 mm wider gap");
+        assert!(c2.style("straight").unwrap().widen_m > 0.006, "straight walking now needs it too");
     }
 }
