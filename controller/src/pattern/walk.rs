@@ -119,19 +119,19 @@ impl Pattern {
     pub fn limits_widening(&self, sole: Option<&Sole>, min_sole_gap_m: f64) -> Option<f64> {
         let spacing = self.spacing_widening();
         let Some(sole) = sole else { return Some(spacing) };
-        let w = &self.params;
-        let feet = |phi: f64| {
-            let at = |side: Side| {
-                let f = self.foot(side, phi);
-                FootPose {
-                    x: w.foot_x_m + f.x,
-                    y: side.sign() * (self.geometry.hip_y_m + w.foot_y_m) + f.y,
-                    yaw: f.yaw,
-                }
-            };
-            (at(Side::Left), at(Side::Right))
-        };
+        let feet = |phi: f64| (self.ground_pose(Side::Left, phi, 0.0), self.ground_pose(Side::Right, phi, 0.0));
         widening_for_gap(sole, min_sole_gap_m, spacing, SOLE_PHASES, feet)
+    }
+
+    /// Foot `side` on the ground plane at phase `phi` with each foot `widen_m` outward (m): its
+    /// ankle point relative to the torso origin (no sway) and its yaw.
+    fn ground_pose(&self, side: Side, phi: f64, widen_m: f64) -> FootPose {
+        let (w, f) = (&self.params, self.foot(side, phi));
+        FootPose {
+            x: w.foot_x_m + f.x,
+            y: side.sign() * (self.geometry.hip_y_m + w.foot_y_m + widen_m) + f.y,
+            yaw: f.yaw,
+        }
     }
 
     /// The outward shift of each foot the limits need, m (fixed when the pattern is made).
@@ -156,8 +156,7 @@ impl Pattern {
 
     /// Lateral distance between the ankle points at phase `phi` ∈ [0, 1), m.
     pub fn foot_spacing(&self, phi: f64) -> f64 {
-        let (r, l) = (self.foot(Side::Right, phi), self.foot(Side::Left, phi));
-        2.0 * (self.geometry.hip_y_m + self.params.foot_y_m + self.widen_m) + l.y - r.y
+        self.ground_pose(Side::Left, phi, self.widen_m).y - self.ground_pose(Side::Right, phi, self.widen_m).y
     }
 
     /// Fraction of a cycle one foot swings.
@@ -429,12 +428,11 @@ mod tests {
                 (0..1000)
                     .map(|k| {
                         let phi = k as f64 / 1000.0;
-                        let at = |side: Side| {
-                            let f = p.foot(side, phi);
-                            let y = side.sign() * (p.geometry.hip_y_m + p.params.foot_y_m + p.widen_m) + f.y;
-                            FootPose { x: p.params.foot_x_m + f.x, y, yaw: f.yaw }
-                        };
-                        gap(&sole, at(Side::Left), at(Side::Right))
+                        gap(
+                            &sole,
+                            p.ground_pose(Side::Left, phi, p.widen_m),
+                            p.ground_pose(Side::Right, phi, p.widen_m),
+                        )
                     })
                     .fold(f64::INFINITY, f64::min)
             };

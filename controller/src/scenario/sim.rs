@@ -206,7 +206,7 @@ impl Runner<'_> {
         if let Some(sc) = &scene {
             sc.spec.navigation.apply(&mut cfg.behaviour.navigation);
         }
-        let mut world = match &scene {
+        let robots_scene = match &scene {
             Some(sc) => {
                 if s.robots.is_some() {
                     return Err(ScenarioError::Invalid(format!(
@@ -214,10 +214,11 @@ impl Runner<'_> {
                         sc.path.display()
                     )));
                 }
-                scene_world(&cfg, with_servo(sc.config.clone(), s.servo.as_deref())?, None)?
+                sc.config.clone()
             }
-            None => scene_world(&cfg, with_servo(SceneConfig::load(&cfg.scene)?, s.servo.as_deref())?, s.robots)?,
+            None => SceneConfig::load(&cfg.scene)?,
         };
+        let mut world = scene_world(&cfg, with_servo(robots_scene, s.servo.as_deref())?, s.robots)?;
         if let Some(v) = &self.variation {
             for r in 0..world.robot_count() {
                 let seeded = synergait_sim::perturb::Variation { seed: v.seed.wrapping_add(r as u64), ..*v };
